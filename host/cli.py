@@ -21,7 +21,14 @@ COMMANDS = {
     "simulate": "host.commands.simulate",
     "optimize": "host.commands.optimize",
     "synth": "host.commands.synth",
+    "devices": "host.commands.devices",
+    "status": "host.commands.status",
     "pull": "host.commands.pull",
+    "stream": "host.commands.stream",
+    "rm": "host.commands.rm",
+    "start": "host.commands.start",
+    "stop": "host.commands.stop",
+    "rate": "host.commands.rate",
 }
 
 

@@ -105,19 +105,33 @@ class SerialLink:
         self.stream_samples: deque[StreamSample] = deque(maxlen=100000)
         self.notes: list[str] = []        # '#' lines (banner, comments)
         self._buf = bytearray()
+        self.name = str(getattr(port, "port", "") or "recorder")
+        self.identity: dict[str, int | str] = {}
 
     # ---- opening -------------------------------------------------------
     @classmethod
     def open(cls, device: str, baudrate: int = 115200, timeout_s: float = 3.0) -> SerialLink:
-        """Open a serial device (USB CDC ignores the baud rate) and sync."""
+        """Open a serial device (USB CDC ignores the baud rate) and sync.
+
+        LinkError with a message saying what is wrong: no such device, in
+        use by another program, no answer, or an answer in another protocol."""
         import serial  # pyserial; imported here so the module loads without it
 
         try:
-            port = serial.Serial(device, baudrate=baudrate, timeout=0.05, write_timeout=timeout_s)
-        except (serial.SerialException, OSError) as exc:
-            raise LinkError(f"{device}: cannot open: {exc}") from exc
+            port = serial.Serial(device, baudrate=baudrate, timeout=0.05,
+                                 write_timeout=timeout_s, exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise LinkError(_open_failure(device, exc)) from exc
         link = cls(port, timeout_s=timeout_s)
-        link.sync()
+        link.name = device
+        try:
+            link.sync()
+        except LinkError as exc:
+            port.close()
+            raise LinkError(f"{device}: {exc}") from exc
+        except serial.SerialException as exc:
+            port.close()
+            raise LinkError(f"{device}: the link failed while connecting: {exc}") from exc
         return link
 
     def close(self) -> None:
@@ -226,25 +240,50 @@ class SerialLink:
     def sync(self) -> list[str]:
         """Get in step with the recorder: end any partial line, send ``id`` and
         skip every line up to its reply (stale replies, ``err`` lines for
-        noise sent before). Returns the skipped lines. Checks the protocol
-        version."""
+        noise sent before). Returns the skipped lines. Checks that the other
+        end is a recorder (``device=dfr``) speaking our protocol version.
+
+        LinkError when nothing answers, or when the answers are not ours
+        (another program or device on the port)."""
         self._write_line("")  # ends any partial line typed before us (empty lines are ignored)
         self._write_line("id")
         deadline = time.monotonic() + self.timeout_s
-        skipped = []
+        skipped: list[str] = []
+        heard = 0
         while True:
             try:
                 line = self._next_reply_line(deadline)
-            except _NonAscii as exc:  # noise from before: skip it too
+            except _NonAscii as exc:  # noise from before, or another protocol
                 skipped.append(str(exc))
+                heard += 1
                 continue
+            except LinkError as exc:
+                if heard or self._buf or skipped or self.notes:
+                    last = skipped[-1] if skipped else bytes(self._buf[:60]).decode(
+                        "ascii", "replace")
+                    raise LinkError(
+                        f"the device answers, but not in the recorder's protocol "
+                        f"(no 'ok id' within {self.timeout_s:g} s; last thing heard: "
+                        f"{last[:60]!r}); is this the recorder?") from exc
+                raise LinkError(f"no answer within {self.timeout_s:g} s: the device is "
+                                f"silent (not a recorder, or its firmware is not "
+                                f"running)") from exc
             if line.startswith("ok id"):
                 break
             skipped.append(line)
+            heard += 1
+            if heard > 200:
+                raise LinkError("the device sends lines, but never answers 'id' as the "
+                                f"recorder does (last: {line[:60]!r}); is this the recorder?")
         ident = ok_fields(line)
+        if ident.get("device") != "dfr":
+            raise LinkError(f"the device says it is {ident.get('device')!r}, not a disc "
+                            f"flight recorder ('dfr')")
         if ident.get("protocol") != PROTOCOL_VERSION:
             raise LinkError(f"recorder speaks protocol {ident.get('protocol')}, "
-                            f"this host speaks {PROTOCOL_VERSION}")
+                            f"this host speaks {PROTOCOL_VERSION}; update the host or the "
+                            f"firmware")
+        self.identity = ident
         return skipped
 
     def send_raw(self, data: bytes) -> None:
@@ -270,6 +309,18 @@ class SerialLink:
         if n != len(files):
             raise LinkError(f"file list incomplete: {len(files)} entries, recorder said {n}")
         return files
+
+    def header(self) -> list[str]:
+        """The card session header the recorder writes (for the session now
+        recording, or the one the next ``start`` begins): the lines without
+        their newline, each ending ``*HH``, exactly as on the card."""
+        lines, _ = self.command("header")
+        out = []
+        for line in lines:
+            if not line.startswith("h #"):
+                raise LinkError(f"unexpected line in a header reply: {line[:80]!r}")
+            out.append(line[2:])
+        return out
 
     def delete(self, name: str) -> None:
         self.command(f"delete {name}")
@@ -460,6 +511,27 @@ class _Sink:
 
     def finish(self) -> None:
         self.zeros = 0  # a held NUL tail is blank space: dropped
+
+
+def _open_failure(device: str, exc: BaseException) -> str:
+    """What went wrong opening ``device``, in words a user can act on."""
+    import errno
+
+    text = str(exc)
+    no = getattr(exc, "errno", None)
+    low = text.lower()
+    if no == errno.ENOENT or "no such file" in low or "could not find" in low \
+            or "filenotfound" in low:
+        return (f"{device}: no such serial device; is the recorder plugged in? "
+                f"(`host devices` lists the ports)")
+    if no in (errno.EBUSY, errno.EAGAIN) or "exclusively lock" in low or "busy" in low \
+            or "access is denied" in low and "com" in device.lower():
+        return (f"{device}: in use by another program (a serial monitor? close it "
+                f"and try again)")
+    if no == errno.EACCES or "permission denied" in low:
+        return (f"{device}: permission denied (on Linux add yourself to the 'dialout' "
+                f"group, or install the Teensy udev rules)")
+    return f"{device}: cannot open: {text}"
 
 
 class _NonAscii(LinkError):
