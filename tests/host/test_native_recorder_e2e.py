@@ -2,23 +2,19 @@
 writes a card from a CSV and serves the serial protocol on a pty; the host's
 serial client and `host pull` talk to it.
 
-The recorder is built with plain g++ (firmware/native/build.sh, no network),
-or taken from $DFR_NATIVE_RECORDER."""
+The recorder and its rig are in native_recorder.py (the ``recorder``
+fixture is in conftest.py)."""
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 import random
-import shutil
-import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from native_recorder import Served, stop_and_settle, wait_for
 
 from host.card import read_card
 from host.cli import main
@@ -26,62 +22,8 @@ from host.serial_link import SerialLink
 
 pytestmark = pytest.mark.e2e
 
-ROOT = Path(__file__).resolve().parents[2]
 HEADER = ("t_us,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
           "mag_x_T,mag_y_T,mag_z_T,fault")
-
-
-def _build() -> Path:
-    """The recorder built from the sources as they are now: the binary's name
-    carries a hash of every source, so a build from older sources (or one
-    racing with another test's build) is never mistaken for it."""
-    env = os.environ.get("DFR_NATIVE_RECORDER")
-    if env:
-        return Path(env)
-    if shutil.which(os.environ.get("CXX", "g++")) is None:
-        pytest.fail("g++ is needed to build the native recorder")
-    srcs = sorted(p for d in (ROOT / "firmware" / "native", ROOT / "firmware" / "lib")
-                  for p in d.rglob("*") if p.suffix in (".cpp", ".h", ".sh"))
-    h = hashlib.sha1()
-    for p in srcs:
-        h.update(str(p.relative_to(ROOT)).encode() + b"\0" + p.read_bytes())
-    exe = ROOT / "build" / f"native_recorder.{h.hexdigest()[:12]}"
-    if exe.exists():
-        return exe
-    for old in exe.parent.glob("native_recorder.[0-9a-f]*"):
-        # builds of older sources, left by earlier runs (not by a run now going on)
-        if len(old.suffix) == 13 and time.time() - old.stat().st_mtime > 3600:
-            old.unlink(missing_ok=True)
-    tmp = exe.with_name(f"{exe.name}.tmp{os.getpid()}")
-    exe.parent.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(["bash", str(ROOT / "firmware" / "native" / "build.sh"), str(tmp)],
-                         capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr[-3000:]
-    os.replace(tmp, exe)
-    return exe
-
-
-@pytest.fixture(scope="module")
-def recorder() -> Path:
-    return _build()
-
-
-class Served:
-    def __init__(self, exe: Path, card: Path, *extra: str):
-        self.card = card
-        self.proc = subprocess.Popen(
-            [str(exe), "--pty", "--out-dir", str(card), "--file-bytes", "1048576",
-             "--time-scale", "10", *extra],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        first = self.proc.stdout.readline().split()
-        assert first and first[0] == "pty", self.proc.stderr.read()
-        self.pty = first[1]
-
-    def close(self) -> str:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        _, err = self.proc.communicate(timeout=20)
-        return err
 
 
 @pytest.fixture
@@ -89,25 +31,6 @@ def served(recorder, tmp_path):
     s = Served(recorder, tmp_path / "card")
     yield s
     s.close()
-
-
-def wait_for(cond, timeout_s=10.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError("condition not met in time")
-
-
-def stop_and_settle(link: SerialLink) -> dict:
-    link.stop()
-    # The stop takes effect at the next tick and the logger's flush follows
-    # within 250 ms of recorder time (25 ms of wall time at --time-scale 10).
-    wait_for(lambda: not link.status()["rec"])
-    time.sleep(0.2)
-    return link.status()
 
 
 def test_pull_gives_the_bytes_on_the_card(served, tmp_path, capsys):
