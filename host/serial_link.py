@@ -403,6 +403,7 @@ class SerialLink:
             try:
                 more = "" if end is None else f" {end - pos}"
                 self._write_line(f"get {name} {pos}{more}")
+                req_crc = 0
                 deadline = time.monotonic() + self.timeout_s
                 while True:
                     line = self._next_reply_line(deadline)
@@ -421,12 +422,20 @@ class SerialLink:
                         # The recorder's length is authoritative (it clips to the file).
                         end = pos + int(kv.get("length", 0))
                     elif w[0] == "data":
-                        take(*self._parse_data(w, pos))
+                        off, chunk = self._parse_data(w, pos)
+                        req_crc = zlib.crc32(chunk, req_crc)
+                        take(off, chunk)
                         if progress is not None and end is not None:
                             progress(pos - offset, end - offset)
                     elif w[:2] == ["ok", "get"]:
                         if end is not None and pos != end:
                             raise _Damaged(f"transfer ended at {pos}, expected {end}")
+                        said = next((x[4:] for x in w[2:] if x.startswith("crc=")), None)
+                        if said is not None and said.upper() != f"{req_crc:08X}":
+                            # every chunk passed its own CRC, the whole does not: not
+                            # line noise, so no retry can help
+                            raise LinkError(f"{name}: the transfer's CRC-32 {said} does not "
+                                            f"match the bytes received ({req_crc:08X})")
                         break
                     else:
                         raise _Damaged(f"unexpected line during a transfer: {line[:80]!r}")

@@ -1,134 +1,282 @@
-"""``host pull``: list and copy the recorder's files over USB serial."""
+"""``host pull``: copy the recorder's files over USB serial, verified and resumable.
+
+Each file is fetched chunk by chunk (every 64-byte chunk carries a CRC-32;
+a damaged, missing or late chunk is asked for again) into ``DIR/NAME.part``
+and renamed to ``DIR/NAME`` only once every byte is verified and on disk, so
+a file named ``NAME`` is always complete. An interrupted copy leaves its
+``.part`` behind and the next ``host pull`` continues it, after checking that
+the bytes it holds still match the card. A complete copy of a file that has
+grown since (the file being recorded) is brought up to date by fetching only
+the new bytes.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
 import os
+import shutil
 import sys
+import time
 from pathlib import Path
 
-from host.serial_link import DeviceError, LinkError, SerialLink
+from host.commands._device import add_port_arguments, connect
+from host.serial_link import DeviceError, FileEntry, LinkError, SerialLink
 
 NAME = "pull"
-HELP = "list or copy log files from the recorder over USB serial"
+HELP = "copy log files from the recorder over USB serial (verified, resumable)"
 
 log = logging.getLogger(__name__)
+
+OVERLAP_BYTES = 512  # re-fetched and compared before continuing a local copy
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="*", metavar="FILE",
-                        help="files to copy (8.3 names as `--list` shows them)")
-    parser.add_argument("--port", required=True,
-                        help="serial device of the recorder, e.g. /dev/ttyACM0 (or a pty)")
-    parser.add_argument("--list", action="store_true", help="list the files on the card")
-    parser.add_argument("--status", action="store_true",
-                        help="print the recorder's status (recording, counters, card)")
-    parser.add_argument("--all", action="store_true", help="copy every file on the card")
-    parser.add_argument("-o", "--out-dir", default=".", help="where copies go (default: .)")
+                        help="files to copy (8.3 names as --list shows them; "
+                             "default: every file on the card)")
+    add_port_arguments(parser)
+    parser.add_argument("-o", "--out-dir", default=".", metavar="DIR",
+                        help="where copies go (default: .)")
+    parser.add_argument("--list", action="store_true",
+                        help="only list the files on the card (name, allocated bytes)")
     parser.add_argument("--whole", action="store_true",
                         help="copy the whole pre-allocated file; default: stop at the first "
                              "blank 512-byte sector and drop the blank tail")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue an interrupted copy (OUT_DIR/NAME.part) from its size")
+    parser.add_argument("--force", action="store_true",
+                        help="fetch again from the start when a local copy no longer matches "
+                             "the card (default: refuse and leave the local copy alone)")
+    parser.add_argument("--retries", type=int, default=5, metavar="N",
+                        help="times one transfer is restarted after a damaged or missing "
+                             "chunk or a stalled link before giving up (default 5)")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="progress bar on stderr (default: when stderr is a terminal)")
+    parser.add_argument("--ingest", action="store_true",
+                        help="run `host ingest` on every file copied (results in "
+                             "DIR/NAME.ingest/)")
     parser.add_argument("--delete", action="append", default=[], metavar="NAME",
-                        help="delete NAME on the card (after any copies; repeatable; the file "
-                             "being recorded cannot be deleted)")
-    parser.add_argument("--timeout", type=float, default=3.0, metavar="S",
-                        help="seconds to wait for each reply line (default 3)")
+                        help=argparse.SUPPRESS)  # kept for old scripts: use `host rm`
+    parser.add_argument("--all", action="store_true", help=argparse.SUPPRESS)  # the default now
+    parser.add_argument("--resume", action="store_true", help=argparse.SUPPRESS)  # always on now
 
 
-def _progress(name: str):
-    last = [-1]
+class Progress:
+    """A one-line progress bar on a terminal: bytes, rate, and the share of
+    the bytes known to come (for a trimmed copy the data's end is not known
+    in advance; the bar then shows bytes and rate only)."""
 
-    def report(done: int, total: int) -> None:
-        if total <= 0:
+    def __init__(self, name: str, stream=None, min_interval_s: float = 0.1) -> None:
+        self.name = name
+        self.stream = stream if stream is not None else sys.stderr
+        self.min_interval_s = min_interval_s
+        self.t0 = time.monotonic()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, done: int, total: int | None, final: bool = False) -> None:
+        now = time.monotonic()
+        if not final and now - self.last < self.min_interval_s:
             return
-        pct = int(100 * done / total)
-        if pct != last[0] and pct % 10 == 0:
-            last[0] = pct
-            print(f"{name}: {done}/{total} bytes", file=sys.stderr)
+        self.last = now
+        dt = max(now - self.t0, 1e-9)
+        rate = done / dt
+        text = f"{self.name}: {_size(done)}"
+        if total:
+            frac = min(done / total, 1.0)
+            bar = "#" * int(24 * frac)
+            text = f"{self.name}: [{bar:<24}] {100 * frac:5.1f}% {_size(done)}/{_size(total)}"
+            if rate > 0 and not final:
+                text += f" ETA {max(total - done, 0) / rate:4.0f} s"
+        text += f" {_size(rate)}/s"
+        self.stream.write("\r" + text.ljust(78)[:100])
+        if final:
+            self.stream.write("\n")
+        self.stream.flush()
+        self.shown = True
 
-    return report
+
+def _size(n: float) -> str:
+    for unit, k in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= k:
+            return f"{n / k:.1f} {unit}"
+    return f"{n:.0f} B"
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (args.list or args.status or args.all or args.files or args.delete):
-        print("host pull: nothing to do: give FILE names, --all, --list, --status or --delete",
-              file=sys.stderr)
+    prog = "host pull"
+    if args.retries < 0 or args.retries > 1000:
+        print(f"{prog}: --retries must be from 0 to 1000, got {args.retries}", file=sys.stderr)
         return 2
-    if args.timeout <= 0:
-        print("host pull: --timeout must be positive", file=sys.stderr)
-        return 2
-    try:
-        link = SerialLink.open(args.port, timeout_s=args.timeout)
-    except LinkError as exc:
-        print(f"host pull: {exc}", file=sys.stderr)
-        return 1
+    link = connect(args, prog)
+    if isinstance(link, int):
+        return link
     try:
         with link:
-            return _run(link, args)
+            return _run(link, args, prog)
     except (LinkError, DeviceError) as exc:
-        print(f"host pull: {args.port}: {exc}", file=sys.stderr)
+        print(f"{prog}: {link.name}: {exc}", file=sys.stderr)
         return 1
     except OSError as exc:
-        print(f"host pull: {exc}", file=sys.stderr)
+        print(f"{prog}: {exc}", file=sys.stderr)
         return 1
 
 
-def _run(link: SerialLink, args: argparse.Namespace) -> int:
-    if args.status:
-        st = link.status()
-        for k, v in st.items():
-            print(f"{k:>14}  {v}")
-    files = None
-    if args.list or args.all:
-        files = link.list_files()
+def _run(link: SerialLink, args: argparse.Namespace, prog: str) -> int:
+    entries = link.list_files()
     if args.list:
         print(f"{'name':<12}  {'bytes':>12}")
-        for f in files:
+        for f in entries:
             print(f"{f.name:<12}  {f.size_bytes:>12}")
-    names = list(args.files)
-    if args.all:
-        names += [f.name for f in files if f.name not in names]
-    rc = _copy(link, args, names) if names else 0
-    for name in args.delete:
-        try:
-            link.delete(name)
-        except DeviceError as exc:
-            print(f"host pull: delete {name}: {exc.code}: {exc.message}", file=sys.stderr)
-            rc = 1
-            continue
-        print(f"deleted {name.upper()}")
-    return rc
-
-
-def _copy(link: SerialLink, args: argparse.Namespace, names: list[str]) -> int:
+    by_name = {f.name.upper(): f for f in entries}
+    if args.files:
+        names = [n.upper() for n in args.files]
+    elif (args.list or args.delete) and not args.all:
+        names = []  # only listing or deleting
+    else:
+        names = [f.name for f in entries]
+        if not names:
+            print(f"{prog}: the card holds no files", file=sys.stderr)
+    names = list(dict.fromkeys(names))
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rc = 0
-    for name in names:
-        dest = out_dir / name.upper()
-        tmp = dest.with_name(dest.name + ".part")
-        # A failed copy leaves NAME.part behind; --resume continues it.
-        offset = tmp.stat().st_size if (args.resume and tmp.exists()) else 0
-        try:
-            with open(tmp, "ab" if offset else "wb") as fh:
-                t = link.get(name, offset=offset, out=fh, trim_blank=not args.whole,
-                             progress=_progress(name) if sys.stderr.isatty() else None)
-        except DeviceError as exc:
-            if not offset:
-                tmp.unlink(missing_ok=True)
-            print(f"host pull: {name}: {exc.code}: {exc.message}", file=sys.stderr)
+    done: list[Path] = []
+    for i, name in enumerate(names):
+        entry = by_name.get(name)
+        if entry is None:
+            print(f"{prog}: {name}: no such file on the card (it holds "
+                  f"{', '.join(by_name) or 'no files'})", file=sys.stderr)
             rc = 1
             continue
-        except LinkError:
-            print(f"host pull: {name}: the partial copy is in {tmp}; run again with --resume",
-                  file=sys.stderr)
-            raise
-        os.replace(tmp, dest)
-        note = f", {t.resumes} resumed" if t.resumes else ""
-        tail = ", blank tail dropped" if t.trimmed else ""
-        print(f"{dest}: {offset + t.length} bytes (crc32 {t.crc32:08X} of {t.length} "
-              f"fetched{note}{tail})")
+        try:
+            dest = _pull_one(link, entry, out_dir, args, prog)
+        except LinkError as exc:
+            part = out_dir / (name + ".part")
+            kept = f"; the verified part is in {part}, run again to resume" \
+                if part.exists() else ""
+            print(f"{prog}: {name}: {exc}{kept}", file=sys.stderr)
+            rc = 1
+            if not _resync(link):
+                rest = names[i + 1:]
+                if rest:
+                    print(f"{prog}: the link is gone; not copied: {', '.join(rest)}",
+                          file=sys.stderr)
+                break
+            continue
+        if dest is None:
+            rc = 1
+        else:
+            done.append(dest)
+    for name in args.delete:
+        try:
+            link.delete(name)
+            print(f"deleted {name.upper()}")
+        except DeviceError as exc:
+            print(f"{prog}: delete {name}: {exc.code}: {exc.message}", file=sys.stderr)
+            rc = 1
+    if args.ingest:
+        rc = max(rc, _ingest(done, prog))
+    return rc
+
+
+def _resync(link: SerialLink) -> bool:
+    try:
+        link.sync()
+        return True
+    except (LinkError, OSError):
+        return False
+
+
+def _pull_one(link: SerialLink, entry: FileEntry, out_dir: Path,
+              args: argparse.Namespace, prog: str) -> Path | None:
+    """Copy one file; returns its path, or None after a message (not a link fault)."""
+    name = entry.name.upper()
+    dest = out_dir / name
+    part = out_dir / (name + ".part")
+    show = args.progress if args.progress is not None else sys.stderr.isatty()
+    have = 0
+    if part.exists():
+        have = part.stat().st_size
+        if have and not _still_matches(link, entry, part, have):
+            log.warning("%s holds bytes that are not on the card any more; "
+                        "fetching %s from the start", part, name)
+            have = 0
+        elif have:
+            log.info("%s: resuming at byte %d", name, have)
+    elif dest.exists():
+        local = dest.stat().st_size
+        if local and not _still_matches(link, entry, dest, local):
+            if not args.force:
+                print(f"{prog}: {name}: the card's {name} differs from {dest} (a different "
+                      f"recording with the same name?); left {dest} alone: move it away, "
+                      f"or use --force to replace it", file=sys.stderr)
+                return None
+            log.warning("%s differs from the card; --force: fetching it again", dest)
+        else:
+            shutil.copyfile(dest, part)
+            have = local
+    bar = Progress(name) if show else None
+    total = None if not args.whole else entry.size_bytes
+
+    def progress(got: int, _expected: int) -> None:
+        if bar is not None:
+            bar(have + got, total)
+
+    with open(part, "ab" if have else "wb") as fh:
+        if have:
+            fh.truncate(have)
+        try:
+            t = link.get(name, offset=have, out=fh, trim_blank=not args.whole,
+                         max_resumes=args.retries, progress=progress)
+        except DeviceError as exc:
+            fh.close()
+            if not have:
+                part.unlink(missing_ok=True)
+            print(f"{prog}: {name}: {exc.code}: {exc.message}", file=sys.stderr)
+            return None
+        fh.flush()
+        os.fsync(fh.fileno())
+    if bar is not None:
+        bar(have + t.length, total, final=True)
+    total_bytes = have + t.length
+    if dest.exists() and t.length == 0 and dest.stat().st_size == total_bytes:
+        part.unlink()
+        print(f"{dest}: {total_bytes} bytes, up to date (nothing new on the card)")
+        return dest
+    os.replace(part, dest)
+    notes = []
+    if have:
+        notes.append(f"continued from byte {have}")
+    if t.resumes:
+        notes.append(f"{t.resumes} chunk retries")
+    if t.trimmed:
+        notes.append("blank tail dropped")
+    extra = ", " + ", ".join(notes) if notes else ""
+    print(f"{dest}: {total_bytes} bytes (crc32 {t.crc32:08X} of {t.length} fetched{extra})")
+    return dest
+
+
+def _still_matches(link: SerialLink, entry: FileEntry, local: Path, have: int) -> bool:
+    """Whether the last bytes of a local copy are still the card's bytes there."""
+    if have > entry.size_bytes:
+        return False
+    k = min(have, OVERLAP_BYTES)
+    with open(local, "rb") as fh:
+        fh.seek(have - k)
+        tail = fh.read(k)
+    try:
+        t = link.get(entry.name, offset=have - k, length=k)
+    except DeviceError:
+        return False
+    return t.data == tail
+
+
+def _ingest(paths: list[Path], prog: str) -> int:
+    from host.cli import main as host_main
+
+    rc = 0
+    for p in paths:
+        out = p.with_name(p.name + ".ingest")
+        print(f"ingesting {p} -> {out}/")
+        rc = max(rc, host_main(["ingest", str(p), "-o", str(out)]))
     return rc

@@ -287,14 +287,26 @@ def test_non_ascii_reply_is_a_link_error():
         link.status()
 
 
-def test_pull_cli_usage_errors(capsys):
+def test_pull_cli_usage_and_device_errors(capsys, monkeypatch):
+    from serial.tools import list_ports
+
     from host.cli import main
 
-    assert main(["pull", "--port", "/dev/null"]) == 2
-    assert "nothing to do" in capsys.readouterr().err
-    assert main(["pull"]) == 2
+    assert main(["pull", "--port", "/nonexistent/tty", "--retries", "-1"]) == 2
+    assert "--retries" in capsys.readouterr().err
+    assert main(["pull", "--port", "/nonexistent/tty", "--timeout", "0"]) == 2
+    assert "--timeout" in capsys.readouterr().err
     assert main(["pull", "--port", "/nonexistent/tty", "--list"]) == 1
-    assert "cannot open" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "/nonexistent/tty: no such serial device" in err and "Traceback" not in err
+    # /dev/null opens but is no serial port
+    assert main(["pull", "--port", "/dev/null"]) == 1
+    assert "/dev/null" in capsys.readouterr().err
+    # no --port: the recorder is looked for among the ports, and not found
+    monkeypatch.delenv("DFR_PORT", raising=False)
+    monkeypatch.setattr(list_ports, "comports", lambda *a, **k: [])
+    assert main(["pull"]) == 1
+    assert "no recorder" in capsys.readouterr().err
 
 
 class GarbageDevice:

@@ -1,0 +1,44 @@
+"""The one-shot recorder commands (rm, start, stop, rate): each sends one
+protocol command and prints what the recorder answered.
+
+Not a command itself; ``host/commands/{rm,start,stop,rate}.py`` are thin
+modules around ``run_on_link``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+from host.commands._device import connect
+from host.serial_link import DeviceError, LinkError, SerialLink
+
+# What a refusal means, in the words of the command that was refused.
+_HINTS = {
+    "busy": "the recorder is writing that file; `host stop` first",
+    "not_found": "`host pull --list` shows the files on the card",
+    "no_card": "is the card in the recorder?",
+}
+
+
+def run_on_link(args: argparse.Namespace, prog: str,
+                action: Callable[[SerialLink], list[str]]) -> int:
+    """Connect, run ``action`` (which returns the lines to print), report errors."""
+    link = connect(args, prog)
+    if isinstance(link, int):
+        return link
+    try:
+        with link:
+            lines = action(link)
+    except DeviceError as exc:
+        hint = _HINTS.get(exc.code)
+        print(f"{prog}: the recorder refused: {exc.code}: {exc.message}"
+              + (f" ({hint})" if hint else ""), file=sys.stderr)
+        return 1
+    except (LinkError, OSError) as exc:
+        print(f"{prog}: {link.name}: {exc}", file=sys.stderr)
+        return 1
+    for line in lines:
+        print(line)
+    return 0

@@ -1,0 +1,41 @@
+"""``host rate``: read or set the sampler rate."""
+
+from __future__ import annotations
+
+import argparse
+
+from host.commands._control import run_on_link
+from host.commands._device import add_port_arguments
+
+NAME = "rate"
+HELP = "read or set the sample rate (10-400 Hz; while recording a new session starts)"
+
+MIN_HZ, MAX_HZ = 10, 400
+
+
+def _hz(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number of Hz: {text!r}") from None
+    if not MIN_HZ <= v <= MAX_HZ:
+        raise argparse.ArgumentTypeError(f"must be from {MIN_HZ} to {MAX_HZ} Hz, got {v}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("hz", nargs="?", type=_hz, metavar="HZ",
+                        help=f"new rate, {MIN_HZ}-{MAX_HZ} Hz (default: print the current rate)")
+    add_port_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    def action(link) -> list[str]:
+        f = link.command_fields("rate" if args.hz is None else f"rate {args.hz}")
+        rec = "recording" if f.get("rec") == 1 else "not recording"
+        if args.hz is None:
+            return [f"rate {f.get('hz')} Hz ({rec})"]
+        more = "; a new session starts at the new rate" if f.get("rec") == 1 else ""
+        return [f"rate set to {f.get('hz')} Hz ({rec}{more})"]
+
+    return run_on_link(args, "host rate", action)
