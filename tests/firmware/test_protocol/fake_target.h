@@ -9,7 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "card_writer.h"
 #include "protocol.h"
+#include "session_info.h"
 
 struct FakePort : dfr::SerialPort {
     std::string in;
@@ -58,6 +60,12 @@ struct FakeTarget : dfr::ProtocolTarget {
     int fail_read_at = -1;
     bool huge_status = false;  // read_file fails when offset >= this
     int starts = 0, stops = 0, deletes = 0, rate_sets = 0;
+    // `header`: the fake formats a session header of its session and rate with
+    // the card writer (all three sensors present, so `#scale` is its longest).
+    bool header_ready = true;     // false: no header yet (header_begin refuses)
+    int header_oversize_at = -1;  // header_line reports this line as too long
+    int header_begins = 0;
+    dfr::SessionInfo header_snapshot{};
 
     void identity(dfr::ProtoIdentity& out) override {
         out.device = "dfr";
@@ -141,6 +149,38 @@ struct FakeTarget : dfr::ProtocolTarget {
             seq = 0;
         }
         return dfr::ProtoResult::Ok;
+    }
+    dfr::SessionInfo header_info() const {
+        dfr::SessionInfo s;
+        s.session = recording ? session : session + 1;
+        s.rate_hz = static_cast<uint16_t>(rate);
+        s.gyro = {true, "L3GD20H", 0x6B, 0xD7, true, "200", "2000"};
+        s.accel = {true, "LSM303DLHC", 0x19, 0, false, "400", "16"};
+        s.mag = {true, "LSM303DLHC", 0x1E, 0x483433, true, "220", "1.3"};
+        s.gyro_scale = "0.001221730";
+        s.accel_scale = "0.1176798";
+        s.mag_scale_xy = "9.090909e-08";
+        s.mag_scale_z = "1.020408e-07";
+        s.mount.offset_um[0] = -123456;
+        return s;
+    }
+    dfr::ProtoResult header_begin(uint32_t& s, bool& rec) override {
+        if (!header_ready) return dfr::ProtoResult::State;
+        ++header_begins;
+        header_snapshot = header_info();
+        s = header_snapshot.session;
+        rec = recording;
+        return dfr::ProtoResult::Ok;
+    }
+    size_t header_line(uint8_t index, char* out, size_t cap) override {
+        if (static_cast<int>(index) == header_oversize_at) return cap + 1;
+        char line[dfr::kMaxLineLength];
+        size_t n = dfr::formatHeaderLine(header_snapshot, index, line, sizeof(line));
+        if (n == 0) return 0;
+        --n;  // without the '\n'
+        if (n > cap) return cap + 1;
+        for (size_t k = 0; k < n; ++k) out[k] = line[k];
+        return n;
     }
     bool latest_sample(dfr::ProtoSample& out) override {
         if (seq == 0) return false;

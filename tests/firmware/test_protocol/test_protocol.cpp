@@ -5,6 +5,8 @@
 
 #include "../support/ref_crc32.h"
 
+#include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <random>
 #include <sstream>
@@ -484,4 +486,180 @@ TEST_CASE("name and number helpers") {
     CHECK_FALSE(dfr::proto_valid_name("A."));
     CHECK_FALSE(dfr::proto_valid_name("A B"));
     CHECK_FALSE(dfr::proto_valid_name(""));
+}
+
+namespace {
+
+// A card line's checksum, recomputed here: the XOR of the body bytes before
+// the last '*', as two upper-case hex digits after it.
+bool card_checksum_ok(const std::string& line) {
+    const size_t star = line.rfind('*');
+    if (star == std::string::npos || star + 3 != line.size()) return false;
+    unsigned x = 0;
+    for (size_t k = 0; k < star; ++k) x ^= static_cast<unsigned char>(line[k]);
+    char hh[3];
+    std::snprintf(hh, sizeof(hh), "%02X", x);
+    return line.compare(star + 1, 2, hh) == 0;
+}
+
+// The `h` payloads of a header reply, and its final line.
+struct HeaderReply {
+    std::vector<std::string> lines;
+    std::string final_line;
+    size_t other = 0;  // lines that are neither
+};
+
+HeaderReply header_of(const std::vector<std::string>& out) {
+    HeaderReply h;
+    for (const auto& l : out) {
+        if (starts(l, "h ")) {
+            h.lines.push_back(l.substr(2));
+        } else if (starts(l, "ok header") || starts(l, "err ")) {
+            h.final_line = l;
+        } else {
+            ++h.other;
+        }
+    }
+    return h;
+}
+
+// What the card writer puts on the card for `s`, newlines dropped.
+std::vector<std::string> card_header(const dfr::SessionInfo& s) {
+    std::vector<std::string> lines;
+    char buf[256];
+    for (uint8_t i = 0;; ++i) {
+        const size_t n = dfr::formatHeaderLine(s, i, buf, sizeof(buf));
+        if (n == 0) break;
+        REQUIRE(buf[n - 1] == '\n');
+        lines.emplace_back(buf, n - 1);
+    }
+    return lines;
+}
+
+}  // namespace
+
+TEST_CASE("header: one h line per card header line, checksums valid, then ok; follows the rate") {
+    Rig r;
+    auto out = r.cmd("header\n");
+    HeaderReply h = header_of(out);
+    CHECK(h.other == 0);
+    CHECK(h.lines == card_header(r.target.header_info()));
+    REQUIRE(h.lines.size() == 11);
+    CHECK(out.back() == "ok header lines=11 rec=1 session=1");
+    CHECK(starts(h.lines[0], "#DFR,format=1,session=1,fw="));
+    CHECK(starts(h.lines[4], "#rate,nominal_hz=40*"));
+    CHECK(starts(h.lines[10], "#data*"));
+    size_t longest = 0;
+    for (const auto& l : h.lines) {
+        CHECK(card_checksum_ok(l));
+        longest = std::max(longest, l.size());
+    }
+    // The `#scale` line is the longest; with `h ` and '\n' it fits a reply line.
+    CHECK(starts(h.lines[8], "#scale,ax=0.1176798,"));
+    CHECK(h.lines[8].size() == longest);
+    CHECK(longest + 3 <= dfr::Protocol::kMaxOutLine);
+
+    // While recording a rate change starts session 2: its header says 100 Hz.
+    out = r.cmd("rate 100\nHDR\n");
+    REQUIRE(out.size() == 13);
+    CHECK(out[0] == "ok rate hz=100 rec=1");
+    h = header_of(out);
+    CHECK(h.lines == card_header(r.target.header_info()));
+    REQUIRE(h.lines.size() == 11);
+    CHECK(h.lines[4].substr(0, h.lines[4].find('*')) == "#rate,nominal_hz=100");
+    CHECK(card_checksum_ok(h.lines[4]));
+    CHECK(starts(h.lines[0], "#DFR,format=1,session=2,"));
+    CHECK(out.back() == "ok header lines=11 rec=1 session=2");
+
+    // Stopped: the header of the next session (its number is the next one).
+    r.cmd("stop\n");
+    out = r.cmd("header\n");
+    CHECK(out.back() == "ok header lines=11 rec=0 session=3");
+    CHECK(starts(out[0], "h #DFR,format=1,session=3,"));
+
+    out = r.cmd("header now\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "err bad_argument header takes no arguments");
+    CHECK(r.target.header_begins == 3);
+}
+
+TEST_CASE("header: Ctrl-C stops it at any line; held input runs after it; garbage around it") {
+    for (int stop_after = 0; stop_after <= 11; ++stop_after) {
+        CAPTURE(stop_after);
+        Rig r;
+        r.port.send("header\n");
+        // Poll until `stop_after` h lines are out, then Ctrl-C and a command.
+        std::vector<std::string> out;
+        for (int i = 0; i < 100 && header_of(out).lines.size() < size_t(stop_after); ++i) {
+            r.proto.poll();
+            for (auto& l : r.port.take_lines()) out.push_back(l);
+        }
+        const bool finished = !out.empty() && starts(out.back(), "ok header");
+        r.port.send("\x03id\n");
+        for (int i = 0; i < 100 && !(r.port.input_done() && r.proto.idle()); ++i) r.proto.poll();
+        for (auto& l : r.port.take_lines()) out.push_back(l);
+        const HeaderReply h = header_of(out);
+        REQUIRE(out.size() >= 2);
+        CHECK(starts(out.back(), "ok id "));
+        if (stop_after == 11 && finished) continue;  // it had ended: Ctrl-C is just an empty line
+        CHECK(h.lines.size() == size_t(stop_after));
+        const std::vector<std::string> full = card_header(r.target.header_info());
+        CHECK(std::equal(h.lines.begin(), h.lines.end(), full.begin()));
+        CHECK(out[out.size() - 2] == "err aborted header session=1 after " + std::to_string(stop_after) +
+                                         " lines (Ctrl-C)");
+        CHECK(r.proto.counters().aborted == 1);
+    }
+
+    // Ctrl-C right behind the command (CAN this time): not one h line.
+    Rig r;
+    auto out = r.cmd("header\n\x18status\n");
+    REQUIRE(out.size() == 2);
+    CHECK(out[0] == "err aborted header session=1 after 0 lines (Ctrl-C)");
+    CHECK(starts(out[1], "ok status "));
+
+    // Pipelined commands and garbage before and after: all answered, in order.
+    out = r.cmd(std::string("\x80junk\nhdr\nid\nfrob\n") + std::string(200, 'z') + "\nheader\nlist\n");
+    REQUIRE(out.size() == 1 + 12 + 1 + 1 + 1 + 12 + 1);
+    CHECK(starts(out[0], "err garbage line "));
+    CHECK(out[12] == "ok header lines=11 rec=1 session=1");
+    CHECK(starts(out[13], "ok id "));
+    CHECK(out[14] == "err unknown_command \"frob\" (type help)");
+    CHECK(starts(out[15], "err too_long line "));
+    CHECK(out[27] == "ok header lines=11 rec=1 session=1");
+    CHECK(out[28] == "ok list files=0");
+    const HeaderReply h = header_of(out);
+    std::vector<std::string> twice = card_header(r.target.header_info());
+    const std::vector<std::string> once = twice;
+    twice.insert(twice.end(), once.begin(), once.end());
+    CHECK(h.lines == twice);
+
+    // A slow port: the same bytes, a few at a time.
+    Rig slow;
+    slow.port.space_per_call = 5;
+    out = slow.cmd("header\nid\n", 100000);
+    REQUIRE(out.size() == 13);
+    CHECK(header_of(out).lines == card_header(slow.target.header_info()));
+    CHECK(starts(out[12], "ok id "));
+}
+
+TEST_CASE("header: no header yet, or a line the target cannot fit, is a clear err line") {
+    Rig r;
+    r.target.header_ready = false;
+    auto out = r.cmd("header\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "err state no session header yet (recorder not started)");
+    r.target.header_ready = true;
+    r.target.header_oversize_at = 3;
+    out = r.cmd("header\nid\n");
+    REQUIRE(out.size() == 5);
+    CHECK(starts(out[2], "h #sensor,name=accel,"));
+    CHECK(out[3] == "err io header line 3 longer than the line limit");
+    CHECK(starts(out[4], "ok id "));
+}
+
+TEST_CASE("help lists header") {
+    Rig r;
+    const auto out = r.cmd("help\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0].find(" | header | ") != std::string::npos);
 }

@@ -97,6 +97,11 @@ public:
     Line& hex8(uint8_t v) { return c(kHex[v >> 4]).c(kHex[v & 0xFu]); }
     Line& kv(const char* key, uint64_t v) { return c(' ').s(key).c('=').u(v); }
     Line& kv(const char* key, const char* v) { return c(' ').s(key).c('=').s(v); }
+    // Free space at the end, for a caller that writes text there itself and
+    // then commits it with grow().
+    char* tail() { return buf_ + n_; }
+    size_t room() const { return kMaxOutLine - 1 - n_; }
+    void grow(size_t k) { n_ += k <= room() ? k : room(); }
     const char* data() const { return buf_; }
     size_t size() const { return n_; }
 
@@ -233,6 +238,9 @@ void Protocol::abort_job() {
     if (job_ == Job::Get) {
         l.s("err aborted get ").s(job_name_).s(" stopped at offset ").u(job_offset_)
             .s(" (Ctrl-C)");
+    } else if (job_ == Job::Header) {
+        l.s("err aborted header").kv("session", job_session_).s(" after ").u(job_index_)
+            .s(" lines (Ctrl-C)");
     } else {
         l.s("err aborted list (Ctrl-C)");
     }
@@ -317,6 +325,8 @@ void Protocol::handle_line(char* text) {
         cmd_rate(args, nargs);
     } else if (eq_ci(cmd, "stream")) {
         cmd_stream(args, nargs);
+    } else if (eq_ci(cmd, "header") || eq_ci(cmd, "hdr")) {
+        if (no_args("header")) cmd_header();
     } else {
         ++counters_.unknown;
         error("unknown_command", "", cmd, " (type help)");
@@ -326,7 +336,7 @@ void Protocol::handle_line(char* text) {
 void Protocol::cmd_help() {
     static const char kHelp[] =
         "ok help commands: id | status | list | get NAME [OFFSET [LENGTH]] | delete NAME | "
-        "start | stop | rate [HZ] | stream [on|off|N] | help";
+        "start | stop | rate [HZ] | stream [on|off|N] | header | help";
     emit(kHelp, sizeof(kHelp) - 1);
     ++counters_.commands_ok;
 }
@@ -509,8 +519,51 @@ void Protocol::cmd_stream(char** argv, int argc) {
     ++counters_.commands_ok;
 }
 
+void Protocol::cmd_header() {
+    uint32_t session = 0;
+    bool recording = false;
+    const ProtoResult r = target_.header_begin(session, recording);
+    if (r != ProtoResult::Ok) {
+        result_error(r, "no session header yet (recorder not started)");
+        return;
+    }
+    job_ = Job::Header;
+    job_index_ = 0;
+    job_session_ = session;
+    job_recording_ = recording;
+    ++counters_.commands_ok;
+}
+
 void Protocol::step_job() {
     Line l;
+    if (job_ == Job::Header) {
+        // One `h` line per poll; the ok line after the last one.
+        size_t n = 0;
+        if (job_index_ <= 0xFFu) {
+            l.s("h ");
+            n = target_.header_line(static_cast<uint8_t>(job_index_), l.tail(), l.room());
+        }
+        if (n > l.room()) {  // the target broke its contract: say so, never cut a line
+            Line bad;
+            bad.s("err io header line ").u(job_index_).s(" longer than the line limit");
+            emit(bad.data(), bad.size());
+            ++counters_.errors;
+            job_ = Job::None;
+            return;
+        }
+        if (n == 0) {
+            Line done;
+            done.s("ok header").kv("lines", job_index_).kv("rec", job_recording_ ? 1u : 0u)
+                .kv("session", job_session_);
+            emit(done.data(), done.size());
+            job_ = Job::None;
+            return;
+        }
+        l.grow(n);
+        emit(l.data(), l.size());
+        ++job_index_;
+        return;
+    }
     if (job_ == Job::List) {
         ProtoFileInfo info;
         if (target_.file_at(job_index_, info)) {

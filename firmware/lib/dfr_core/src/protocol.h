@@ -96,6 +96,14 @@ public:
     virtual bool latest_sample(ProtoSample& out) = 0;
     // `stream` switched on or off (a target may collect samples only while on).
     virtual void set_streaming(bool on) { (void)on; }
+    // `header`: snapshot the card session header (docs/card-format.md) of the
+    // current session while recording, else of the one the next start would
+    // begin at the current rate. Ok, or State when there is none (yet).
+    virtual ProtoResult header_begin(uint32_t& session, bool& recording) = 0;
+    // Line `index` (from 0) of that snapshot, byte for byte as the card gets
+    // it with its `*HH` checksum but without the '\n', into out (cap bytes,
+    // not NUL-terminated). Returns its length; 0 past the last line.
+    virtual size_t header_line(uint8_t index, char* out, size_t cap) = 0;
 
 protected:
     ~ProtocolTarget() = default;
@@ -130,7 +138,7 @@ public:
         uint32_t too_long = 0;
         uint32_t unknown = 0;
         uint32_t bad_args = 0;
-        uint32_t aborted = 0;       // list/get replies stopped by Ctrl-C
+        uint32_t aborted = 0;       // list/get/header replies stopped by Ctrl-C
         uint32_t stream_lines = 0;
         uint32_t stream_skipped = 0;  // samples the stream could not keep up with
         uint32_t chunks = 0;        // data lines sent
@@ -149,7 +157,7 @@ public:
     const Counters& counters() const { return counters_; }
 
 private:
-    enum class Job : uint8_t { None, List, Get };
+    enum class Job : uint8_t { None, List, Get, Header };
 
     class Line;  // output line builder (protocol.cpp)
 
@@ -173,6 +181,7 @@ private:
     void cmd_delete(char** argv, int argc);
     void cmd_rate(char** argv, int argc);
     void cmd_stream(char** argv, int argc);
+    void cmd_header();
 
     ProtocolTarget& target_;
     SerialPort& port_;
@@ -185,11 +194,13 @@ private:
 
     Job job_ = Job::None;
     char job_name_[13] = {};
-    uint32_t job_index_ = 0;   // list: next entry
+    uint32_t job_index_ = 0;   // list: next entry; header: next line
     uint32_t job_offset_ = 0;  // get: next byte
     uint32_t job_start_ = 0;
     uint32_t job_end_ = 0;
     uint32_t job_crc_ = 0;
+    uint32_t job_session_ = 0;  // header: the session it describes
+    bool job_recording_ = false;
 
     // Input read during a multi-line reply (so that a Ctrl-C behind it is
     // still seen), parsed when the reply ends. When full, input waits unread.

@@ -11,6 +11,7 @@
 #include "file_store.h"
 #include "protocol.h"
 #include "card_logger.h"
+#include "card_writer.h"
 #include "recorder.h"
 #include "status.h"
 
@@ -33,6 +34,8 @@ public:
     ProtoResult set_rate(uint32_t hz) override;
     bool latest_sample(ProtoSample& out) override;
     void set_streaming(bool on) override;
+    ProtoResult header_begin(uint32_t& session, bool& recording) override;
+    size_t header_line(uint8_t index, char* out, size_t cap) override;
 
 private:
     ProtoResult open(const char* name, uint32_t& size);
@@ -47,7 +50,12 @@ private:
     bool open_ = false;
     bool have_sample_ = false;
     ProtoSample last_{};
+    SessionInfo header_{};      // snapshot taken by header_begin()
+    bool have_header_ = false;
 };
+
+// An `h ` reply line carries a whole card line (without its '\n').
+static_assert(kMaxLineLength + 2 <= Protocol::kMaxOutLine, "card header line must fit a protocol line");
 
 // ---- implementation ------------------------------------------------------
 
@@ -193,6 +201,20 @@ inline ProtoResult RecorderTarget::set_rate(uint32_t hz) {
 inline void RecorderTarget::set_streaming(bool on) {
     rec_.setLiveStream(on);
     if (!on) have_sample_ = false;
+}
+
+inline ProtoResult RecorderTarget::header_begin(uint32_t& session, bool& recording) {
+    have_header_ = rec_.sessionHeader(header_, recording);
+    session = header_.session;
+    return have_header_ ? ProtoResult::Ok : ProtoResult::State;
+}
+
+inline size_t RecorderTarget::header_line(uint8_t index, char* out, size_t cap) {
+    if (!have_header_) return 0;
+    // Formatted as the card logger does, into the caller's buffer (capped at
+    // the card's line limit), then the '\n' dropped.
+    const size_t n = formatHeaderLine(header_, index, out, cap < kMaxLineLength ? cap : kMaxLineLength);
+    return n > 0 && out[n - 1] == '\n' ? n - 1 : n;
 }
 
 inline bool RecorderTarget::latest_sample(ProtoSample& out) {

@@ -225,37 +225,12 @@ void Recorder::startSessionInTick(uint32_t now32) {
     }
     ++session_gen_;
     SessionInfo& s = sessions_[session_gen_ & 1];
-    s = SessionInfo{};
-    s.rate_hz = rate;
-    s.mount = cfg_.mount;
     // A chip that is only faulted keeps its columns (its samples are lost
     // until it recovers); an absent one is left out of the session.
     in_session_[0] = h_.gyro.state != SensorState::Absent;
     in_session_[1] = h_.accel.state != SensorState::Absent;
     in_session_[2] = h_.mag.state != SensorState::Absent;
-    s.gyro.present = in_session_[0];
-    s.gyro.chip = gyro_.chipName();
-    s.gyro.addr = gyro_.address();
-    s.gyro.id = gyro_.whoAmI();
-    s.gyro.has_id = true;
-    s.gyro.odr = gyro_.odrText();
-    s.gyro.fs = gyro_.fsText();
-    s.accel.present = in_session_[1];
-    s.accel.chip = "LSM303DLHC";
-    s.accel.addr = accel_.address();
-    s.accel.odr = accel_.odrText();
-    s.accel.fs = accel_.fsText();
-    s.mag.present = in_session_[2];
-    s.mag.chip = "LSM303DLHC";
-    s.mag.addr = mag_.address();
-    s.mag.id = 0x483433;
-    s.mag.has_id = true;
-    s.mag.odr = mag_.odrText();
-    s.mag.fs = mag_.gainText();
-    s.gyro_scale = gyroScaleText(cfg_.gyro.fs);
-    s.accel_scale = accelScaleText(cfg_.accel.fs);
-    s.mag_scale_xy = magScaleXYText(cfg_.mag.gain);
-    s.mag_scale_z = magScaleZText(cfg_.mag.gain);
+    fillSessionInfo(s, rate, false);
     // Control entries may use the reserve; a session start always fits
     // because stopSessionInTick left at least one slot.
     pushEntry(EntryKind::SessionStart, 0, 0, session_gen_, rate, 0);
@@ -266,6 +241,70 @@ void Recorder::startSessionInTick(uint32_t now32) {
     recording_.store(true);
     want_new_session_.store(false);
     next_tick_us_ = now32 + 1000000u / rate;
+}
+
+void Recorder::fillSessionInfo(SessionInfo& s, uint16_t rate, bool preview) const {
+    s = SessionInfo{};
+    s.rate_hz = rate;
+    s.mount = cfg_.mount;
+    s.gyro.present = h_.gyro.state != SensorState::Absent;
+    s.gyro.chip = gyro_.chipName();
+    s.gyro.addr = gyro_.address();
+    s.gyro.id = gyro_.whoAmI();
+    s.gyro.has_id = true;
+    s.gyro.odr = gyro_.odrText();
+    s.gyro.fs = gyro_.fsText();
+    s.accel.present = h_.accel.state != SensorState::Absent;
+    s.accel.chip = "LSM303DLHC";
+    s.accel.addr = accel_.address();
+    s.accel.odr = accel_.odrText();
+    s.accel.fs = accel_.fsText();
+    s.mag.present = h_.mag.state != SensorState::Absent;
+    s.mag.chip = "LSM303DLHC";
+    s.mag.addr = mag_.address();
+    s.mag.id = 0x483433;
+    s.mag.has_id = true;
+    s.mag.odr = mag_.odrText();
+    s.mag.fs = mag_.gainText();
+    s.gyro_scale = gyroScaleText(cfg_.gyro.fs);
+    s.accel_scale = accelScaleText(cfg_.accel.fs);
+    s.mag_scale_xy = magScaleXYText(cfg_.mag.gain);
+    s.mag_scale_z = magScaleZText(cfg_.mag.gain);
+    if (preview && rate != configured_rate_) {
+        // startSessionInTick will configure the chips for the new rate: the
+        // automatic ODRs it will pick (rules in sensor_config.h).
+        if (cfg_.gyro.odr == GyroOdr::Auto) {
+            const bool old_chip = gyro_.chip() == GyroL3gd20h::Chip::L3GD20;
+            s.gyro.odr = rate <= 80 ? (old_chip ? "190" : "200")
+                       : rate <= 160 ? (old_chip ? "380" : "400")
+                                     : (old_chip ? "760" : "800");
+        }
+        if (cfg_.accel.odr == AccelOdr::Auto) s.accel.odr = rate <= 160 ? "400" : "1344";
+    }
+}
+
+bool Recorder::sessionHeader(SessionInfo& out, bool& recording) const {
+    recording = false;
+    if (!begun_) return false;
+    // The sampler (an interrupt on the device) may start a session meanwhile:
+    // take the snapshot again if the session generation moved under it.
+    const volatile uint32_t& gen_ref = session_gen_;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+        const uint32_t gen = gen_ref;
+        recording = recording_.load();
+        if (recording) {
+            out = sessions_[gen & 1];
+            out.session = logger_.session();
+        } else {
+            fillSessionInfo(out, requested_rate_.load(), true);
+            // A new file (rotation due, card gone or full) starts again at 1.
+            const CardState cs = logger_.state();
+            const bool new_file = logger_.wantsRotate() || cs == CardState::Missing || cs == CardState::Full;
+            out.session = new_file ? 1u : logger_.session() + 1u;
+        }
+        if (gen_ref == gen && recording_.load() == recording) break;
+    }
+    return true;
 }
 
 void Recorder::stopSessionInTick(StopReason why) {

@@ -125,6 +125,12 @@ public:
     void setLiveStream(bool on) { live_on_.store(on); }
     bool popLive(Sample& out);
 
+    // The card session header (docs/card-format.md) of the current session
+    // while recording, else the one the next start() would write at the
+    // current rate; `session` is its number in the file (while recording the
+    // one status() reports). False before begin(). For the serial `header`.
+    bool sessionHeader(SessionInfo& out, bool& recording) const;
+
 private:
     struct PendingLost {
         uint32_t count = 0;
@@ -133,6 +139,7 @@ private:
     };
 
     void startSessionInTick(uint32_t now32);
+    void fillSessionInfo(SessionInfo& s, uint16_t rate, bool preview) const;
     void stopSessionInTick(StopReason why);
     void sampleInTick(uint64_t t_us);
     void verifyInTick(uint32_t now32);
