@@ -28,6 +28,7 @@ log = logging.getLogger(__name__)
 PROTOCOL_VERSION = 1
 SECTOR_BYTES = 512
 _MAX_LINE = 2048  # far longer than any line the recorder sends
+_REPLY_WORDS = frozenset({"ok", "err", "file", "begin", "data", "h"})
 
 
 class LinkError(RuntimeError):
@@ -245,7 +246,10 @@ class SerialLink:
 
         LinkError when nothing answers, or when the answers are not ours
         (another program or device on the port)."""
-        self._write_line("")  # ends any partial line typed before us (empty lines are ignored)
+        # Ctrl-C stops a transfer an earlier client left running (and, with no
+        # transfer, discards any partial line typed before us), then ``id``.
+        self.port.write(b"\x03")
+        self._write_line("")
         self._write_line("id")
         deadline = time.monotonic() + self.timeout_s
         skipped: list[str] = []
@@ -271,10 +275,11 @@ class SerialLink:
             if line.startswith("ok id"):
                 break
             skipped.append(line)
-            heard += 1
-            if heard > 200:
-                raise LinkError("the device sends lines, but never answers 'id' as the "
-                                f"recorder does (last: {line[:60]!r}); is this the recorder?")
+            if line.split(" ", 1)[0] not in _REPLY_WORDS:
+                heard += 1
+            if heard > 50:
+                raise LinkError("the device answers, but not in the recorder's protocol "
+                                f"(last line: {line[:60]!r}); is this the recorder?")
         ident = ok_fields(line)
         if ident.get("device") != "dfr":
             raise LinkError(f"the device says it is {ident.get('device')!r}, not a disc "
@@ -434,7 +439,7 @@ class SerialLink:
                         if said is not None and said.upper() != f"{req_crc:08X}":
                             # every chunk passed its own CRC, the whole does not: not
                             # line noise, so no retry can help
-                            raise LinkError(f"{name}: the transfer's CRC-32 {said} does not "
+                            raise _BadTotal(f"{name}: the transfer's CRC-32 {said} does not "
                                             f"match the bytes received ({req_crc:08X})")
                         break
                     else:
@@ -445,8 +450,14 @@ class SerialLink:
                 sector.clear()
                 self._abort_transfer()
                 break
+            except _BadTotal as exc:
+                raise LinkError(str(exc)) from None
             except (_Damaged, LinkError) as exc:
                 if resumes >= max_resumes:
+                    # the verified bytes of a part-sector still go out: a caller
+                    # keeping them can resume from the first byte it lacks
+                    if sector:
+                        sink.write(bytes(sector))
                     raise LinkError(f"{name}: transfer failed after {resumes} resumes: "
                                     f"{exc}") from exc
                 resumes += 1
@@ -552,4 +563,8 @@ class _Trimmed(Exception):
 
 
 class _Damaged(Exception):
+    pass
+
+
+class _BadTotal(Exception):
     pass

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable
 
 from host.commands._device import connect
@@ -42,3 +43,14 @@ def run_on_link(args: argparse.Namespace, prog: str,
     for line in lines:
         print(line)
     return 0
+
+
+def settled_status(link: SerialLink, recording: bool, timeout_s: float = 2.0) -> dict:
+    """The status once the sampler has acted on start/stop/rate (they take
+    effect at its next tick): polled until ``rec`` is ``recording``."""
+    end = time.monotonic() + timeout_s
+    while True:
+        st = link.status()
+        if bool(st.get("rec")) == recording or time.monotonic() > end:
+            return st
+        time.sleep(0.02)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from host.commands._control import run_on_link
+from host.commands._control import run_on_link, settled_status
 from host.commands._device import add_port_arguments
 
 NAME = "start"
@@ -17,8 +17,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     def action(link) -> list[str]:
-        f = link.start()
-        return [f"recording: session {f.get('session')} at {f.get('rate_hz')} Hz "
-                f"into {f.get('file')}"]
+        link.start()
+        st = settled_status(link, recording=True)
+        if not st.get("rec"):
+            return [f"asked to start, but the recorder is not recording yet (card "
+                    f"{st.get('card')}); `host status` shows why"]
+        return [f"recording: session {st.get('session')} at {st.get('rate_hz')} Hz "
+                f"into {st.get('file')}"]
 
     return run_on_link(args, "host start", action)

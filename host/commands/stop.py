@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from host.commands._control import run_on_link
+from host.commands._control import run_on_link, settled_status
 from host.commands._device import add_port_arguments
 
 NAME = "stop"
@@ -17,7 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     def action(link) -> list[str]:
-        f = link.stop()
-        return [f"stopped: session {f.get('session')}, {f.get('samples')} samples"]
+        link.stop()
+        st = settled_status(link, recording=False)
+        return [f"stopped: session {st.get('session')} of {st.get('file')}, "
+                f"{st.get('seq')} samples"]
 
     return run_on_link(args, "host stop", action)

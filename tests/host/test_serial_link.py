@@ -39,6 +39,8 @@ class FakeDevice:
         self.shift: set[int] = set()
         self.stream_lines: list[str] = []
         self.recording = True
+        self.bad_total_crc = False
+        self.ident = "ok id device=dfr fw=0.1.0 protocol=1 card_format=1 build=fake"
 
     # pyserial-like surface
     timeout = 0.01
@@ -74,7 +76,7 @@ class FakeDevice:
         self.commands.append(line)
         w = line.split()
         if w[0] == "id":
-            self._say("ok id device=dfr fw=0.1.0 protocol=1 card_format=1 build=fake")
+            self._say(self.ident)
         elif w[0] == "status":
             self._say(f"ok status rec={int(self.recording)} seq=42 card=ok file=LOG00001.TXT")
         elif w[0] == "list":
@@ -126,6 +128,8 @@ class FakeDevice:
             self._say(f"data {at} {zlib.crc32(chunk):08X} {hexd}")
             crc = zlib.crc32(chunk, crc)
             pos += len(chunk)
+        if self.bad_total_crc:
+            crc ^= 1
         self._say(f"ok get name={name} offset={off} length={end - off} crc={crc:08X}")
 
 
@@ -356,3 +360,156 @@ def test_any_reply_gives_a_result_or_a_clean_error(lines, call):
             link.status()
     except (LinkError, DeviceError):
         pass
+
+
+def test_a_whole_transfer_crc_that_disagrees_is_a_link_error_not_a_retry():
+    data = random_bytes(300, seed=5)
+    dev, link = make_link({"A.TXT": data})
+    dev.bad_total_crc = True
+    with pytest.raises(LinkError, match="CRC-32"):
+        link.get("A.TXT")
+    assert sum(c.startswith("get") for c in dev.commands) == 1
+
+
+class Talker:
+    """A port with something else on the other end: it sends ``lines`` over
+    and over whatever it is told (a GPS, another board's debug output)."""
+
+    timeout = 0.01
+
+    def __init__(self, lines: list[bytes]):
+        self.lines = lines
+        self.k = 0
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def read(self, n: int) -> bytes:
+        time.sleep(0.001)
+        if not self.lines:
+            return b""
+        self.k += 1
+        return self.lines[self.k % len(self.lines)]
+
+
+@pytest.mark.parametrize("lines, words", [
+    ([], "silent"),
+    ([b"$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\r\n"],
+     "not in the recorder's protocol"),
+    ([b"\xf0\x9f\x00\xff binary junk \x80\n"], "not in the recorder's protocol"),
+])
+def test_sync_says_whether_the_other_end_is_silent_or_someone_else(lines, words):
+    link = SerialLink(Talker(lines), timeout_s=0.3)
+    with pytest.raises(LinkError, match=words):
+        link.sync()
+
+
+@pytest.mark.parametrize("ident, words", [
+    ("ok id device=gps fw=1 protocol=1", "not a disc flight recorder"),
+    ("ok id device=dfr fw=9.0.0 protocol=2 card_format=2", "protocol 2"),
+])
+def test_sync_refuses_another_device_or_protocol_version(ident, words):
+    dev, link = make_link({})
+    dev.ident = ident
+    with pytest.raises(LinkError, match=words):
+        link.sync()
+
+
+# ---- host pull's file contract, over the scripted device ------------------
+
+def _pull(monkeypatch, dev, *argv):
+    from host.cli import main
+    from host.commands import _device
+
+    def fake_open(device, timeout_s=3.0, **_):
+        link = SerialLink(dev, timeout_s=timeout_s)
+        link.sync()
+        return link
+
+    monkeypatch.setattr(_device.SerialLink, "open", staticmethod(fake_open))
+    return main(["pull", "--port", "fake", "--timeout", "0.3", *argv])
+
+
+def _card(n_lines: int, seed: int = 0) -> bytes:
+    rng = random.Random(seed)
+    body = "".join(f"{i},{rng.randrange(10**6)},{rng.randrange(4096)}\n" for i in range(n_lines))
+    data = body.encode()
+    return data + b"\0" * (-len(data) % 512) + b"\0" * 2048   # sector padding, blank tail
+
+
+def test_pull_copies_every_file_and_updates_a_grown_copy_incrementally(monkeypatch, tmp_path,
+                                                                        capsys):
+    a, b = _card(300, 1), _card(50, 2)
+    dev = FakeDevice({"LOG00001.TXT": a, "LOG00002.TXT": b})
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == a.rstrip(b"\0")
+    assert (tmp_path / "LOG00002.TXT").read_bytes() == b.rstrip(b"\0")
+    assert not list(tmp_path.glob("*.part"))
+    capsys.readouterr()
+    # nothing new: up to date, the file is left as it is
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path), "LOG00002.TXT") == 0
+    assert "up to date" in capsys.readouterr().out
+    # the file being recorded grew: only the new bytes come (plus the 512 compared)
+    grown = a.rstrip(b"\0") + _card(200, 3)
+    dev.files["LOG00001.TXT"] = grown
+    dev.commands.clear()
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path), "log00001.txt") == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == grown.rstrip(b"\0")
+    have = len(a.rstrip(b"\0"))
+    gets = [c for c in dev.commands if c.startswith("get")]
+    assert gets == [f"get LOG00001.TXT {have - 512} 512", f"get LOG00001.TXT {have}"]
+    assert f"continued from byte {have}" in capsys.readouterr().out
+
+
+def test_pull_refuses_to_overwrite_a_copy_of_another_recording(monkeypatch, tmp_path, capsys):
+    old = _card(300, 1).rstrip(b"\0")
+    (tmp_path / "LOG00001.TXT").write_bytes(old)
+    new = _card(400, 9)
+    dev = FakeDevice({"LOG00001.TXT": new})
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 1
+    err = capsys.readouterr().err
+    assert "differs" in err and "--force" in err
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == old
+    assert not (tmp_path / "LOG00001.TXT.part").exists()
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path), "--force") == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == new.rstrip(b"\0")
+
+
+def test_pull_resumes_a_part_and_restarts_a_part_that_does_not_match(monkeypatch, tmp_path,
+                                                                     caplog):
+    data = _card(400, 4)
+    true = data.rstrip(b"\0")
+    dev = FakeDevice({"LOG00001.TXT": data})
+    part = tmp_path / "LOG00001.TXT.part"
+    part.write_bytes(true[:5000])
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == true
+    assert [c for c in dev.commands if c.startswith("get")][-1] == "get LOG00001.TXT 5000"
+    # a .part whose bytes are not the card's is thrown away, not continued
+    (tmp_path / "LOG00001.TXT").unlink()
+    part.write_bytes(true[:4000] + b"X" * 1000)
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == true
+    assert "not on the card any more" in caplog.text
+
+
+def test_pull_that_fails_leaves_only_a_part_and_names_it(monkeypatch, tmp_path, capsys):
+    data = _card(400, 4)
+    dev = FakeDevice({"LOG00001.TXT": data})
+    dev.stall = set(range(0, 64 * 1000, 64))   # the link dies at every chunk
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path), "--retries", "2") == 1
+    err = capsys.readouterr().err
+    assert "LOG00001.TXT.part" in err and "run again" in err
+    assert not (tmp_path / "LOG00001.TXT").exists()
+    # (the stall fires once per offset: every retry got one more chunk)
+    part = (tmp_path / "LOG00001.TXT.part").read_bytes()
+    assert data.startswith(part) and len(part) == 2 * 64
+    dev.stall.clear()
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == data.rstrip(b"\0")
+
+
+def test_pull_names_a_file_the_card_does_not_have(monkeypatch, tmp_path, capsys):
+    dev = FakeDevice({"LOG00001.TXT": _card(10)})
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path), "LOG00007.TXT") == 1
+    assert "LOG00007.TXT: no such file on the card" in capsys.readouterr().err
