@@ -29,6 +29,8 @@ PROTOCOL_VERSION = 1
 SECTOR_BYTES = 512
 _MAX_LINE = 2048  # far longer than any line the recorder sends
 _REPLY_WORDS = frozenset({"ok", "err", "file", "begin", "data", "h"})
+# err codes that mean the command line itself arrived damaged (line noise)
+_DAMAGED_COMMAND = frozenset({"garbage", "too_long", "unknown_command", "checksum"})
 
 
 class LinkError(RuntimeError):
@@ -417,15 +419,26 @@ class SerialLink:
                     if line.startswith("err aborted"):
                         continue
                     if w[0] == "err":
+                        code = w[1] if len(w) > 1 else ""
+                        if code in _DAMAGED_COMMAND and resumes < max_resumes:
+                            # our command line arrived damaged: say it again
+                            raise _Damaged(f"the recorder did not understand the request "
+                                           f"({line[:80]!r})")
                         self._raise_err(line, f"get {name} {pos}")
                     if w[0] == "begin":
                         kv = parse_kv(w[1:])
                         if (kv.get("offset") != pos or not isinstance(kv.get("size"), int)
-                                or not isinstance(kv.get("length"), int)):
+                                or not isinstance(kv.get("length"), int)
+                                or str(kv.get("name", "")).upper() != name.upper()):
                             raise _Damaged(f"bad begin line: {line[:80]!r}")
                         size = int(kv["size"])
-                        # The recorder's length is authoritative (it clips to the file).
-                        end = pos + int(kv.get("length", 0))
+                        # The recorder's length is authoritative (it clips to the
+                        # file) but must be what we asked for where the file allows.
+                        got_end = pos + int(kv["length"])
+                        if end is not None and got_end != min(end, size):
+                            raise _Damaged(f"begin announces {kv['length']} bytes, "
+                                           f"asked for {min(end, size) - pos}")
+                        end = got_end
                     elif w[0] == "data":
                         off, chunk = self._parse_data(w, pos)
                         req_crc = zlib.crc32(chunk, req_crc)
