@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -514,4 +515,203 @@ TEST_CASE("protocol on the real recorder: stop, rate and start make new sessions
     CHECK(card.sessions[2].header.at("#rate").at("nominal_hz") == "200");
     CHECK(card.sessions[0].events.back().rfind("!stop,reason=command", 0) == 0);
     CHECK(card.sessions[1].events.back().rfind("!stop,reason=rate", 0) == 0);
+}
+
+namespace {
+
+// The header lines (without '\n') of each session on a card, in file order:
+// every run of lines from `#DFR` through `#data`, as the card holds them.
+std::vector<std::vector<std::string>> card_headers(const std::string& bytes) {
+    std::vector<std::vector<std::string>> out;
+    bool in_header = false;
+    size_t start = 0;
+    for (size_t nl = bytes.find('\n'); nl != std::string::npos; nl = bytes.find('\n', start)) {
+        const std::string line = bytes.substr(start, nl - start);
+        start = nl + 1;
+        if (line.rfind("#DFR,", 0) == 0) {
+            out.emplace_back();
+            in_header = true;
+        }
+        if (in_header) out.back().push_back(line);
+        if (line.rfind("#data*", 0) == 0) in_header = false;
+    }
+    return out;
+}
+
+// Sends `header`, polls until its reply has ended; returns the h payloads and
+// the final line.
+std::vector<std::string> ask_header(StringPort& port, Protocol& proto, std::string* final_line) {
+    port.out.clear();
+    port.in += "header\n";
+    for (int k = 0; k < 1000 && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
+    std::vector<std::string> lines;
+    std::istringstream is(port.out);
+    for (std::string l; std::getline(is, l);) {
+        if (l.rfind("h ", 0) == 0) {
+            lines.push_back(l.substr(2));
+        } else {
+            *final_line = l;
+        }
+    }
+    return lines;
+}
+
+bool checksum_ok(const std::string& line) {
+    const size_t star = line.rfind('*');
+    if (star == std::string::npos || star + 3 != line.size()) return false;
+    unsigned x = 0;
+    for (size_t k = 0; k < star; ++k) x ^= static_cast<unsigned char>(line[k]);
+    char hh[3];
+    std::snprintf(hh, sizeof(hh), "%02X", x);
+    return line.compare(star + 1, 2, hh) == 0;
+}
+
+struct HeaderCase {
+    const char* name;
+    uint8_t gyro_id;
+    bool no_mag;
+    const char* mount;  // --mount text, or nullptr
+};
+
+}  // namespace
+
+TEST_CASE("protocol header on the real recorder: the lines the card gets, before and during each session") {
+    const HeaderCase cases[] = {
+        {"L3GD20H, three sensors", 0xD7, false, nullptr},
+        {"L3GD20, no magnetometer, mounted", 0xD4, true, "x=-y,y=+x,z=-z,offset_x_m=0.05,offset_z_m=-0.0125"},
+    };
+    for (const HeaderCase& hc : cases) {
+        CAPTURE(hc.name);
+        const std::string dir = temp_dir();
+        Options o;
+        std::string err;
+        if (hc.mount != nullptr) {
+            const char* argv[] = {"nr", "--serve", "--mount", hc.mount};
+            REQUIRE(parseOptions(4, const_cast<char**>(argv), o, err) == 0);
+        }
+        o.out_dir = dir;
+        o.file_bytes = 1u << 20;
+        o.no_start = true;
+        o.gyro_id = hc.gyro_id;
+        o.no_mag = hc.no_mag;
+        const RecorderConfig cfg = configFor(o);
+        Rig rig(o, cfg);
+        rig.rec.begin();
+        RecorderTarget target(rig.rec, rig.card, "test");
+        StringPort port;
+        Protocol proto(target, port);
+        uint64_t t = 0;
+        auto run = [&](int ticks) {
+            for (int i = 0; i < ticks; ++i) {
+                t += rig.rec.period_us();
+                const Generated g = generateSpin(t, 2.0);
+                rig.load(g.acc_mps2, g.gyro_rad_s, g.mag_T);
+                rig.tickAt(t, RowFault::None);
+                rig.rec.poll();
+                proto.poll();
+            }
+        };
+        std::string fin;
+        // Each session's header asked for before it starts and while it runs.
+        std::vector<std::vector<std::string>> before, during;
+        std::vector<std::string> before_fin, during_fin;
+        run(5);
+        before.push_back(ask_header(port, proto, &fin));  // session 1 at 40 Hz
+        before_fin.push_back(fin);
+        port.in += "start\n";
+        run(20);
+        during.push_back(ask_header(port, proto, &fin));
+        during_fin.push_back(fin);
+        port.in += "rate 100\n";  // while recording: session 2 at once
+        run(30);
+        during.push_back(ask_header(port, proto, &fin));
+        during_fin.push_back(fin);
+        port.in += "stop\n";
+        run(10);
+        port.in += "rate 200\n";  // stopped: the next session's ODRs follow
+        run(5);
+        before.push_back(ask_header(port, proto, &fin));  // session 3 at 200 Hz
+        before_fin.push_back(fin);
+        port.in += "start\n";
+        run(40);
+        during.push_back(ask_header(port, proto, &fin));
+        during_fin.push_back(fin);
+        rig.finish(t, cfg, 0);
+
+        const std::string bytes = read_file(dir + "/LOG00001.TXT");
+        const auto card = card_headers(bytes);
+        REQUIRE(card.size() == 3);
+        for (size_t s = 0; s < 3; ++s) {
+            CAPTURE(s);
+            CHECK(during[s] == card[s]);
+            const std::string sn = std::to_string(s + 1);
+            CHECK(during_fin[s] == "ok header lines=" + std::to_string(card[s].size()) + " rec=1 session=" + sn);
+            for (const auto& l : during[s]) CHECK(checksum_ok(l));
+        }
+        CHECK(before[0] == card[0]);
+        CHECK(before[1] == card[2]);
+        CHECK(before_fin[0] == "ok header lines=11 rec=0 session=1");
+        CHECK(before_fin[1] == "ok header lines=11 rec=0 session=3");
+        // The card itself is sound and the rates are the asked ones.
+        const Card parsed = parse_card(bytes);
+        CHECK(parsed.bad_checksums == 0);
+        REQUIRE(parsed.sessions.size() == 3);
+        CHECK(parsed.sessions[1].header.at("#rate").at("nominal_hz") == "100");
+        REQUIRE(during[1].size() == 11);
+        CHECK(during[1][4].rfind("#rate,nominal_hz=100*", 0) == 0);
+        // The automatic ODRs changed with the rate (40, 100, 200 Hz), so the
+        // header asked for before session 3 had to predict them.
+        const char* odr_gyro[3] = {"200", "400", "800"};
+        const char* odr_gyro_old[3] = {"190", "380", "760"};
+        const char* odr_accel[3] = {"400", "400", "1344"};
+        for (size_t s = 0; s < 3; ++s) {
+            CAPTURE(s);
+            const std::string gyro_line = card[s][1], accel_line = card[s][2];
+            const std::string g = hc.gyro_id == 0xD4 ? odr_gyro_old[s] : odr_gyro[s];
+            CHECK(gyro_line.find(",odr_hz=" + g + ",") != std::string::npos);
+            CHECK(accel_line.find(std::string(",odr_hz=") + odr_accel[s] + ",") != std::string::npos);
+        }
+        if (hc.no_mag) {
+            CHECK(card[0][3].find("#sensor,name=mag,chip=LSM303DLHC,addr=0x1E,status=absent*") == 0);
+            CHECK(card[0][6].rfind("#columns,seq,t_us,ax,ay,az,gx,gy,gz*", 0) == 0);
+        }
+        if (hc.mount != nullptr) {
+            CHECK(card[0][5].rfind("#mount,x=-y,y=+x,z=-z,offset_x_m=0.05,offset_y_m=0,offset_z_m=-0.0125*", 0) == 0);
+        }
+        // Every line with `h ` and the newline fits a reply line.
+        for (const auto& l : card[0]) CHECK(l.size() + 3 <= Protocol::kMaxOutLine);
+    }
+}
+
+TEST_CASE("protocol header on the real recorder: aborted by Ctrl-C mid-reply, then whole again") {
+    const std::string dir = temp_dir();
+    Options o;
+    o.out_dir = dir;
+    o.file_bytes = 1u << 20;
+    const RecorderConfig cfg = configFor(o);
+    Rig rig(o, cfg);
+    REQUIRE(rig.rec.begin() == Status::Ok);
+    RecorderTarget target(rig.rec, rig.card, "test");
+    StringPort port;
+    Protocol proto(target, port);
+    uint64_t t = 0;
+    for (int i = 0; i < 10; ++i) {
+        t += rig.rec.period_us();
+        rig.tickAt(t, RowFault::None);
+        rig.rec.poll();
+    }
+    port.in += "header\n";
+    for (int k = 0; k < 4; ++k) proto.poll();  // the command and a few lines
+    port.in += "\x03status\n";
+    for (int k = 0; k < 20; ++k) proto.poll();
+    CHECK(port.out.find("\nerr aborted header session=1 after ") != std::string::npos);
+    CHECK(port.out.find("\nok status rec=1 session=1 ") != std::string::npos);
+    CHECK(port.out.find("ok header") == std::string::npos);
+    std::string fin;
+    const auto lines = ask_header(port, proto, &fin);
+    CHECK(fin == "ok header lines=11 rec=1 session=1");
+    rig.finish(t, cfg, 0);
+    const auto card = card_headers(read_file(dir + "/LOG00001.TXT"));
+    REQUIRE(card.size() == 1);
+    CHECK(lines == card[0]);
 }

@@ -11,6 +11,7 @@
 
 #include "card_writer.h"
 #include "protocol.h"
+#include "recorder.h"
 #include "session_info.h"
 
 struct FakePort : dfr::SerialPort {
@@ -61,7 +62,8 @@ struct FakeTarget : dfr::ProtocolTarget {
     bool huge_status = false;  // read_file fails when offset >= this
     int starts = 0, stops = 0, deletes = 0, rate_sets = 0;
     // `header`: the fake formats a session header of its session and rate with
-    // the card writer (all three sensors present, so `#scale` is its longest).
+    // the card writer: all three sensors present and the longest scale texts,
+    // so its `#scale` line is the longest header line the recorder can write.
     bool header_ready = true;     // false: no header yet (header_begin refuses)
     int header_oversize_at = -1;  // header_line reports this line as too long
     int header_begins = 0;
@@ -157,10 +159,17 @@ struct FakeTarget : dfr::ProtocolTarget {
         s.gyro = {true, "L3GD20H", 0x6B, 0xD7, true, "200", "2000"};
         s.accel = {true, "LSM303DLHC", 0x19, 0, false, "400", "16"};
         s.mag = {true, "LSM303DLHC", 0x1E, 0x483433, true, "220", "1.3"};
-        s.gyro_scale = "0.001221730";
-        s.accel_scale = "0.1176798";
-        s.mag_scale_xy = "9.090909e-08";
-        s.mag_scale_z = "1.020408e-07";
+        // The longest `#scale` texts the recorder has for any setting.
+        auto longer = [](const char* a, const char* b) {
+            return std::string(b).size() > std::string(a).size() ? b : a;
+        };
+        s.gyro_scale = s.accel_scale = s.mag_scale_xy = s.mag_scale_z = "";
+        for (int k = 0; k < 3; ++k) s.gyro_scale = longer(s.gyro_scale, dfr::scaleTextGyro(dfr::GyroFs(k)));
+        for (int k = 0; k < 4; ++k) s.accel_scale = longer(s.accel_scale, dfr::scaleTextAccel(dfr::AccelFs(k)));
+        for (int k = 0; k < 7; ++k) {
+            s.mag_scale_xy = longer(s.mag_scale_xy, dfr::scaleTextMagXY(dfr::MagGain(k)));
+            s.mag_scale_z = longer(s.mag_scale_z, dfr::scaleTextMagZ(dfr::MagGain(k)));
+        }
         s.mount.offset_um[0] = -123456;
         return s;
     }

@@ -555,7 +555,7 @@ TEST_CASE("header: one h line per card header line, checksums valid, then ok; fo
         longest = std::max(longest, l.size());
     }
     // The `#scale` line is the longest; with `h ` and '\n' it fits a reply line.
-    CHECK(starts(h.lines[8], "#scale,ax=0.1176798,"));
+    CHECK(starts(h.lines[8], "#scale,ax=0.009806650,ay=0.009806650,az=0.009806650,gx=0.0001527163,"));
     CHECK(h.lines[8].size() == longest);
     CHECK(longest + 3 <= dfr::Protocol::kMaxOutLine);
 
