@@ -149,12 +149,19 @@ class SerialLink:
         self.close()
 
     # ---- lines -----------------------------------------------------------
+    def _write(self, data: bytes) -> None:
+        """Write to the port; a write that cannot finish within the port's
+        write timeout, or a port that went away, is a LinkError."""
+        try:
+            self.port.write(data)
+            flush = getattr(self.port, "flush", None)
+            if flush is not None:
+                flush()
+        except OSError as exc:  # pyserial's SerialException and its timeout are OSErrors
+            raise LinkError(f"cannot send to the recorder: {exc}") from exc
+
     def _write_line(self, text: str) -> None:
-        data = (text + "\n").encode("ascii")
-        self.port.write(data)
-        flush = getattr(self.port, "flush", None)
-        if flush is not None:
-            flush()
+        self._write((text + "\n").encode("ascii"))
 
     def _read_line(self, deadline: float) -> str:
         """The next complete line (without the line end). LinkError at the deadline."""
@@ -171,7 +178,10 @@ class SerialLink:
                 raise LinkError(f"line longer than {_MAX_LINE} bytes from the recorder")
             if time.monotonic() > deadline:
                 raise LinkError(f"no reply from the recorder within {self.timeout_s:g} s")
-            chunk = self.port.read(self._read_size())
+            try:
+                chunk = self.port.read(self._read_size())
+            except OSError as exc:  # e.g. the USB cable pulled out
+                raise LinkError(f"the link failed: {exc}") from exc
             if chunk:
                 self._buf += chunk
 
@@ -250,7 +260,7 @@ class SerialLink:
         (another program or device on the port)."""
         # Ctrl-C stops a transfer an earlier client left running (and, with no
         # transfer, discards any partial line typed before us), then ``id``.
-        self.port.write(b"\x03")
+        self._write(b"\x03")
         self._write_line("")
         self._write_line("id")
         deadline = time.monotonic() + self.timeout_s
@@ -295,7 +305,7 @@ class SerialLink:
 
     def send_raw(self, data: bytes) -> None:
         """Write bytes as they are (for tests and terminals); call sync() after."""
-        self.port.write(data)
+        self._write(data)
 
     # ---- commands ----------------------------------------------------------
     def identify(self) -> dict[str, int | str]:
@@ -498,9 +508,14 @@ class SerialLink:
             raise _Damaged(f"CRC mismatch in the chunk at offset {off}")
         return off, chunk
 
+    def abort(self) -> None:
+        """Stop whatever multi-line reply is running (after an interrupted
+        ``get``) and get back in step."""
+        self._abort_transfer()
+
     def _abort_transfer(self) -> None:
         """Stop a running transfer (Ctrl-C does) and drain its remains."""
-        self.port.write(b"\x03")
+        self._write(b"\x03")
         self._write_line("id")
         deadline = time.monotonic() + self.timeout_s
         while True:

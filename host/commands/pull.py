@@ -150,6 +150,15 @@ def _run(link: SerialLink, args: argparse.Namespace, prog: str) -> int:
             continue
         try:
             dest = _pull_one(link, entry, out_dir, args, prog)
+        except KeyboardInterrupt:
+            part = out_dir / (name + ".part")
+            print(f"\n{prog}: interrupted; the verified part of {name} is in {part}: run "
+                  f"again to resume", file=sys.stderr)
+            try:
+                link.abort()
+            except (LinkError, OSError):
+                pass
+            return 130
         except LinkError as exc:
             part = out_dir / (name + ".part")
             kept = f"; the verified part is in {part}, run again to resume" \

@@ -513,3 +513,49 @@ def test_pull_names_a_file_the_card_does_not_have(monkeypatch, tmp_path, capsys)
     dev = FakeDevice({"LOG00001.TXT": _card(10)})
     assert _pull(monkeypatch, dev, "-o", str(tmp_path), "LOG00007.TXT") == 1
     assert "LOG00007.TXT: no such file on the card" in capsys.readouterr().err
+
+
+def test_ctrl_c_during_a_pull_keeps_the_verified_part_and_the_next_pull_resumes(
+        monkeypatch, tmp_path, capsys):
+    data = _card(2000, 6)
+    dev = FakeDevice({"LOG00001.TXT": data})
+    reads = [0]
+    real_read = dev.read
+
+    def read(n):
+        reads[0] += 1
+        if reads[0] == 40:   # the user presses Ctrl-C while chunks arrive
+            raise KeyboardInterrupt
+        return real_read(min(n, 700))
+
+    monkeypatch.setattr(dev, "read", read)
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 130
+    assert "run again to resume" in capsys.readouterr().err
+    part = (tmp_path / "LOG00001.TXT.part").read_bytes()
+    assert not (tmp_path / "LOG00001.TXT").exists()
+    assert 0 < len(part) < len(data) and data.startswith(part)
+    monkeypatch.setattr(dev, "read", real_read)
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path)) == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == data.rstrip(b"\0")
+    assert f"continued from byte {len(part)}" in capsys.readouterr().out
+
+
+def test_a_port_that_fails_or_times_out_is_a_link_error():
+    import serial
+
+    dev, link = make_link({})
+
+    def stuck(data):
+        raise serial.SerialTimeoutException("Write timeout")
+
+    dev.write = stuck
+    with pytest.raises(LinkError, match="cannot send"):
+        link.status()
+    dev2, link2 = make_link({})
+
+    def gone(n):
+        raise serial.SerialException("device reports readiness to read but returned no data")
+
+    dev2.read = gone
+    with pytest.raises(LinkError, match="link failed"):
+        link2.status()
