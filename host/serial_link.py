@@ -417,6 +417,7 @@ class SerialLink:
             ask = pos - len(sector)  # the start of the bytes not yet delivered
             sector.clear()
             pos = ask
+            sink.mark()
             try:
                 more = "" if end is None else f" {end - pos}"
                 self._write_line(f"get {name} {pos}{more}")
@@ -460,10 +461,17 @@ class SerialLink:
                             raise _Damaged(f"transfer ended at {pos}, expected {end}")
                         said = next((x[4:] for x in w[2:] if x.startswith("crc=")), None)
                         if said is not None and said.upper() != f"{req_crc:08X}":
-                            # every chunk passed its own CRC, the whole does not: not
-                            # line noise, so no retry can help
-                            raise _BadTotal(f"{name}: the transfer's CRC-32 {said} does not "
-                                            f"match the bytes received ({req_crc:08X})")
+                            # Every chunk passed its own CRC but the whole does not
+                            # (most likely this line was damaged): the bytes of this
+                            # request are taken back and asked for again.
+                            if not sink.rewind():
+                                raise _BadTotal(f"{name}: the transfer's CRC-32 {said} does "
+                                                f"not match the bytes received "
+                                                f"({req_crc:08X})")
+                            sector.clear()
+                            pos = ask
+                            raise _Damaged(f"the transfer's CRC-32 {said} does not match "
+                                           f"the bytes received ({req_crc:08X})")
                         break
                     else:
                         raise _Damaged(f"unexpected line during a transfer: {line[:80]!r}")
@@ -538,6 +546,30 @@ class _Sink:
         self.zeros = 0
         self.count = 0
         self.crc = 0
+        self._mark: tuple[int, int, int, int, int | None] | None = None
+
+    def mark(self) -> None:
+        """Remember the state, so rewind() can take back what follows."""
+        try:
+            at = None if self.out is None else self.out.tell()
+        except (OSError, ValueError):
+            at = -1  # not seekable: no rewind
+        self._mark = (self.count, self.crc, self.zeros, len(self.buf), at)
+
+    def rewind(self) -> bool:
+        """Back to the last mark(); False if the output cannot be cut back."""
+        if self._mark is None:
+            return False
+        count, crc, zeros, nbuf, at = self._mark
+        if self.out is not None:
+            if at is None or at < 0:
+                return False
+            self.out.flush()
+            self.out.truncate(at)
+            self.out.seek(at)
+        del self.buf[nbuf:]
+        self.count, self.crc, self.zeros = count, crc, zeros
+        return True
 
     def _emit(self, data: bytes) -> None:
         self.crc = zlib.crc32(data, self.crc) & 0xFFFFFFFF

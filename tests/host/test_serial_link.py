@@ -362,13 +362,30 @@ def test_any_reply_gives_a_result_or_a_clean_error(lines, call):
         pass
 
 
-def test_a_whole_transfer_crc_that_disagrees_is_a_link_error_not_a_retry():
-    data = random_bytes(300, seed=5)
+def test_a_whole_transfer_crc_that_disagrees_is_asked_for_again(tmp_path):
+    data = random_bytes(3000, seed=5)
     dev, link = make_link({"A.TXT": data})
-    dev.bad_total_crc = True
+    dev.bad_total_crc = True   # every reply's final CRC is wrong ...
     with pytest.raises(LinkError, match="CRC-32"):
-        link.get("A.TXT")
-    assert sum(c.startswith("get") for c in dev.commands) == 1
+        link.get("A.TXT", max_resumes=2)
+    assert sum(c.startswith("get") for c in dev.commands) == 3
+
+    class OnceBad(FakeDevice):   # ... or only the first one (a damaged ok line)
+        def _say(self, line):
+            if line.startswith("ok get") and not getattr(self, "spoilt", False):
+                self.spoilt = True
+                line = line[:-1] + ("0" if line[-1] != "0" else "1")
+            super()._say(line)
+
+    dev = OnceBad({"A.TXT": data})
+    link = SerialLink(dev, timeout_s=0.3)
+    out = tmp_path / "a.bin"
+    with open(out, "ab") as fh:   # as host pull writes its .part
+        fh.write(b"prefix")
+        t = link.get("A.TXT", out=fh)
+    assert out.read_bytes() == b"prefix" + data
+    assert t.resumes == 1 and t.length == len(data) and t.crc32 == zlib.crc32(data)
+    assert [c for c in dev.commands if c.startswith("get")] == ["get A.TXT 0", "get A.TXT 0 3000"]
 
 
 class Talker:
