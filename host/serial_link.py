@@ -31,6 +31,8 @@ _MAX_LINE = 2048  # far longer than any line the recorder sends
 _REPLY_WORDS = frozenset({"ok", "err", "file", "begin", "data", "h"})
 # err codes that mean the command line itself arrived damaged (line noise)
 _DAMAGED_COMMAND = frozenset({"garbage", "too_long", "unknown_command", "checksum"})
+# commands that change nothing on the recorder: safe to send again
+_QUERIES = frozenset({"id", "status", "list", "header", "help"})
 
 
 class LinkError(RuntimeError):
@@ -90,6 +92,14 @@ def parse_kv(words: list[str]) -> dict[str, int | str]:
     return out
 
 
+def line_checksum(text: str) -> int:
+    """XOR of the line's bytes: the ``*HH`` of card lines and of command lines."""
+    x = 0
+    for b in text.encode("ascii"):
+        x ^= b
+    return x
+
+
 def ok_fields(ok_line: str) -> dict[str, int | str]:
     """The ``key=value`` words of a reply ``ok WORD key=value ...``."""
     return parse_kv(ok_line.split()[2:])
@@ -110,6 +120,8 @@ class SerialLink:
         self._buf = bytearray()
         self.name = str(getattr(port, "port", "") or "recorder")
         self.identity: dict[str, int | str] = {}
+        # '*HH' after every command line, once the recorder says it checks them
+        self.checksums = False
 
     # ---- opening -------------------------------------------------------
     @classmethod
@@ -161,6 +173,8 @@ class SerialLink:
             raise LinkError(f"cannot send to the recorder: {exc}") from exc
 
     def _write_line(self, text: str) -> None:
+        if self.checksums and text:
+            text = f"{text}*{line_checksum(text):02X}"
         self._write((text + "\n").encode("ascii"))
 
     def _read_line(self, deadline: float) -> str:
@@ -225,11 +239,37 @@ class SerialLink:
         code = parts[1] if len(parts) > 1 else "unknown"
         raise DeviceError(code, parts[2] if len(parts) > 2 else "", command)
 
-    def command(self, text: str, expect: str | None = None) -> tuple[list[str], str]:
+    def command(self, text: str, expect: str | None = None,
+                retries: int = 2) -> tuple[list[str], str]:
         """Send one command line; return (intermediate lines, final ok line).
 
         ``expect`` is the word after ``ok`` (default: the command's first word).
-        A stray ``err aborted`` from an earlier transfer is skipped."""
+        A stray ``err aborted`` from an earlier transfer is skipped. A line the
+        recorder says arrived damaged (``err checksum``, ``garbage``, ...: it
+        did not act on it) is sent again, up to ``retries`` times; so is a
+        query that does not change anything (id, status, list, header, help,
+        rate without a value) whose reply was lost or garbled."""
+        for attempt in range(retries + 1):
+            try:
+                return self._command_once(text, expect)
+            except DeviceError as exc:
+                if exc.code not in _DAMAGED_COMMAND or attempt == retries:
+                    raise
+                log.warning("%s: the recorder got %r damaged (%s); sending it again",
+                            self.name, text, exc.code)
+            except LinkError as exc:
+                words = text.split()
+                query = words[0] in _QUERIES or words == ["rate"]
+                if not query or attempt == retries:
+                    raise
+                log.warning("%s: reply to %r lost (%s); asking again", self.name, text, exc)
+                try:
+                    self.sync()
+                except LinkError:
+                    raise exc from None
+        raise AssertionError("unreachable")
+
+    def _command_once(self, text: str, expect: str | None) -> tuple[list[str], str]:
         word = expect or text.split()[0].lower()
         self._write_line(text)
         deadline = time.monotonic() + self.timeout_s
@@ -301,6 +341,7 @@ class SerialLink:
                             f"this host speaks {PROTOCOL_VERSION}; update the host or the "
                             f"firmware")
         self.identity = ident
+        self.checksums = ident.get("cmd_checksum") == 1
         return skipped
 
     def send_raw(self, data: bytes) -> None:

@@ -576,3 +576,72 @@ def test_a_port_that_fails_or_times_out_is_a_link_error():
     dev2.read = gone
     with pytest.raises(LinkError, match="link failed"):
         link2.status()
+
+
+class CheckingDevice(FakeDevice):
+    """A recorder that checks command-line checksums (``*HH``) and, on demand,
+    receives the next ``damage`` lines with one bit flipped (as line noise
+    would), answering ``err checksum`` without acting on them."""
+
+    def __init__(self, files):
+        super().__init__(files)
+        self.ident += " cmd_checksum=1"
+        self.damage = 0
+        self.raw_lines: list[str] = []
+        self.deleted: list[str] = []
+
+    def _handle(self, line: str) -> None:
+        if not line:
+            return
+        self.raw_lines.append(line)
+        if self.damage and line != "id":
+            self.damage -= 1
+            line = chr(ord(line[0]) ^ 0x04) + line[1:]
+        if len(line) > 3 and line[-3] == "*":
+            body, want = line[:-3], int(line[-2:], 16)
+            got = 0
+            for ch in body.encode():
+                got ^= ch
+            if got != want:
+                self._say(f"err checksum line 1: the line says {want:02X}, its bytes give "
+                          f"{got:02X}; line ignored")
+                return
+            line = body
+        w = line.split()
+        if w[0] == "delete":
+            name = w[1].upper()
+            if name not in self.files:
+                self._say(f'err not_found no such file: "{name}"')
+            else:
+                del self.files[name]
+                self.deleted.append(name)
+                self._say(f"ok delete name={name}")
+            return
+        super()._handle(line)
+
+
+def test_commands_carry_a_checksum_and_a_damaged_one_is_sent_again(caplog):
+    dev = CheckingDevice({"A.TXT": b"x" * 100, "B.TXT": b"y" * 10})
+    link = SerialLink(dev, timeout_s=0.3)
+    link.sync()
+    assert link.checksums
+    link.status()
+    assert dev.raw_lines[-1] == "status*" + f"{0x73 ^ 0x74 ^ 0x61 ^ 0x74 ^ 0x75 ^ 0x73:02X}"
+    dev.damage = 1
+    link.delete("a.txt")
+    assert dev.deleted == ["A.TXT"] and "B.TXT" in dev.files
+    assert "damaged" in caplog.text
+    dev.damage = 1
+    t = link.get("B.TXT")
+    assert t.data == b"y" * 10
+    dev.damage = 5   # more damage than retries: a clear refusal, nothing done
+    with pytest.raises(DeviceError, match="checksum"):
+        link.delete("B.TXT")
+    assert "B.TXT" in dev.files
+
+
+def test_a_recorder_that_does_not_check_gets_plain_lines():
+    dev, link = make_link({})
+    link.sync()
+    link.status()
+    assert not link.checksums and dev.commands[-1] == "status"
