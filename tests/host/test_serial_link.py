@@ -645,3 +645,19 @@ def test_a_recorder_that_does_not_check_gets_plain_lines():
     link.sync()
     link.status()
     assert not link.checksums and dev.commands[-1] == "status"
+
+
+def test_pull_progress_bar_shows_bytes_rate_and_with_whole_the_share(monkeypatch, tmp_path,
+                                                                     capsys):
+    data = _card(500, 8)
+    dev = FakeDevice({"LOG00001.TXT": data})
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path / "a"), "--progress") == 0
+    err = capsys.readouterr().err
+    final = err.split("\r")[-1]
+    assert f"LOG00001.TXT: {len(data.rstrip(bytes(1))) / 1e3:.1f} kB" in final
+    assert "/s" in final and "%" not in final   # the data's end is not known in advance
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path / "b"), "--progress", "--whole") == 0
+    final = capsys.readouterr().err.split("\r")[-1]
+    assert "100.0%" in final and "#" * 24 in final
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path / "c"), "--no-progress") == 0
+    assert "\r" not in capsys.readouterr().err
