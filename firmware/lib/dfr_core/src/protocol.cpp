@@ -203,7 +203,14 @@ void Protocol::poll() {
         ++line_no_;
         ++counters_.lines;
         if (r == LineParser::Result::Line) {
-            handle_line(parser_.line());
+            uint8_t said = 0, actual = 0;
+            const LineParser::Checksum c = parser_.take_checksum(said, actual);
+            if (c == LineParser::Checksum::Bad) {
+                handle_bad_checksum(said, actual);
+            } else {
+                if (c == LineParser::Checksum::Good) ++counters_.checked;
+                handle_line(parser_.line());
+            }
         } else if (r == LineParser::Result::Garbage) {
             handle_garbage();
         } else {
@@ -229,6 +236,15 @@ void Protocol::handle_too_long() {
     Line l;
     l.s("err too_long line ").u(line_no_).s(": ").u(parser_.dropped_length())
         .s(" characters, the limit is ").u(LineParser::kMaxLine).s("; line ignored");
+    emit(l.data(), l.size());
+    ++counters_.errors;
+}
+
+void Protocol::handle_bad_checksum(uint8_t said, uint8_t actual) {
+    ++counters_.checksum;
+    Line l;
+    l.s("err checksum line ").u(line_no_).s(": the line says ").hex8(said)
+        .s(", its bytes give ").hex8(actual).s("; line ignored");
     emit(l.data(), l.size());
     ++counters_.errors;
 }
@@ -346,7 +362,7 @@ void Protocol::cmd_id() {
     target_.identity(id);
     Line l;
     l.s("ok id").kv("device", id.device).kv("fw", id.fw_version).kv("protocol", kProtocolVersion)
-        .kv("card_format", id.card_format).kv("build", id.build);
+        .kv("card_format", id.card_format).kv("build", id.build).kv("cmd_checksum", 1u);
     emit(l.data(), l.size());
     ++counters_.commands_ok;
 }

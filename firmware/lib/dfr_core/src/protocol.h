@@ -136,6 +136,8 @@ public:
         uint32_t errors = 0;        // err lines sent (all causes)
         uint32_t garbage = 0;
         uint32_t too_long = 0;
+        uint32_t checksum = 0;      // lines whose `*HH` suffix did not match (not executed)
+        uint32_t checked = 0;       // lines whose `*HH` suffix matched
         uint32_t unknown = 0;
         uint32_t bad_args = 0;
         uint32_t aborted = 0;       // list/get/header replies stopped by Ctrl-C
@@ -164,6 +166,7 @@ private:
     void handle_line(char* text);
     void handle_garbage();
     void handle_too_long();
+    void handle_bad_checksum(uint8_t said, uint8_t actual);
     void step_job();
     void step_stream();
     void flush();
