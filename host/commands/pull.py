@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ingest", action="store_true",
                         help="run `host ingest` on every file copied (results in "
                              "DIR/NAME.ingest/)")
+    parser.add_argument("--ingest-option", action="append", default=[], metavar="ARG",
+                        help="pass ARG to `host ingest` (repeatable; write options as "
+                             "--ingest-option=--no-plots)")
     parser.add_argument("--delete", action="append", default=[], metavar="NAME",
                         help=argparse.SUPPRESS)  # kept for old scripts: use `host rm`
     parser.add_argument("--all", action="store_true", help=argparse.SUPPRESS)  # the default now
@@ -184,7 +187,7 @@ def _run(link: SerialLink, args: argparse.Namespace, prog: str) -> int:
             print(f"{prog}: delete {name}: {exc.code}: {exc.message}", file=sys.stderr)
             rc = 1
     if args.ingest:
-        rc = max(rc, _ingest(done, prog))
+        rc = max(rc, _ingest(done, args.ingest_option))
     return rc
 
 
@@ -280,12 +283,12 @@ def _still_matches(link: SerialLink, entry: FileEntry, local: Path, have: int) -
     return t.data == tail
 
 
-def _ingest(paths: list[Path], prog: str) -> int:
+def _ingest(paths: list[Path], options: list[str]) -> int:
     from host.cli import main as host_main
 
     rc = 0
     for p in paths:
         out = p.with_name(p.name + ".ingest")
         print(f"ingesting {p} -> {out}/")
-        rc = max(rc, host_main(["ingest", str(p), "-o", str(out)]))
+        rc = max(rc, host_main(["ingest", str(p), "-o", str(out), *options]))
     return rc

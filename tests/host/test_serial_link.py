@@ -661,3 +661,17 @@ def test_pull_progress_bar_shows_bytes_rate_and_with_whole_the_share(monkeypatch
     assert "100.0%" in final and "#" * 24 in final
     assert _pull(monkeypatch, dev, "-o", str(tmp_path / "c"), "--no-progress") == 0
     assert "\r" not in capsys.readouterr().err
+
+
+def test_pull_ingest_runs_ingest_on_what_arrived(monkeypatch, tmp_path, capsys):
+    from pathlib import Path
+
+    card = (Path(__file__).resolve().parents[2] / "examples" / "card.txt").read_bytes()
+    dev = FakeDevice({"LOG00001.TXT": card + bytes(-len(card) % 512 + 1024)})
+    assert _pull(monkeypatch, dev, "-o", str(tmp_path), "--ingest",
+                 "--ingest-option=--no-plots") == 0
+    assert (tmp_path / "LOG00001.TXT").read_bytes() == card
+    out = tmp_path / "LOG00001.TXT.ingest"
+    rows = (out / "flights.csv").read_text().splitlines()
+    assert len(rows) == 1 + 12   # the example card's twelve throws
+    assert not list(out.glob("*.png"))
