@@ -23,6 +23,12 @@ _HINTS = {
 }
 
 
+def refusal(exc: DeviceError) -> str:
+    """``CODE: message (what to do)`` for a refusal from the recorder."""
+    hint = _HINTS.get(exc.code)
+    return f"{exc.code}: {exc.message}" + (f" ({hint})" if hint else "")
+
+
 def run_on_link(args: argparse.Namespace, prog: str,
                 action: Callable[[SerialLink], list[str]]) -> int:
     """Connect, run ``action`` (which returns the lines to print), report errors."""
@@ -33,9 +39,7 @@ def run_on_link(args: argparse.Namespace, prog: str,
         with link:
             lines = action(link)
     except DeviceError as exc:
-        hint = _HINTS.get(exc.code)
-        print(f"{prog}: the recorder refused: {exc.code}: {exc.message}"
-              + (f" ({hint})" if hint else ""), file=sys.stderr)
+        print(f"{prog}: the recorder refused: {refusal(exc)}", file=sys.stderr)
         return 1
     except (LinkError, OSError) as exc:
         print(f"{prog}: {link.name}: {exc}", file=sys.stderr)

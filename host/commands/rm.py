@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from host.commands._control import run_on_link
+from host.commands._control import refusal, run_on_link
 from host.commands._device import add_port_arguments
 from host.serial_link import DeviceError
 
@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
                 link.delete(name)
                 out.append(f"deleted {name.upper()}")
             except DeviceError as exc:
-                print(f"host rm: {name}: {exc.code}: {exc.message}", file=sys.stderr)
+                print(f"host rm: {name}: {refusal(exc)}", file=sys.stderr)
                 failed.append(name)
         return out
 
