@@ -143,3 +143,103 @@ TEST_CASE("parser: a million random bytes never overrun and only printable lines
     CHECK(garbage > 100);
     CHECK(too_long > 10);
 }
+
+namespace {
+
+// Feeds one line (with '\n'), then takes its checksum suffix.
+struct Taken {
+    std::string fed;  // "L" if a line came out
+    LineParser::Checksum kind = LineParser::Checksum::None;
+    std::string line;
+    unsigned said = 999, actual = 999;
+};
+
+Taken take(LineParser& p, const std::string& s) {
+    Taken t;
+    std::string line;
+    t.fed = feed_all(p, s, &line);
+    if (t.fed != "L") return t;
+    uint8_t said = 0xEE, actual = 0xEE;
+    t.kind = p.take_checksum(said, actual);
+    if (t.kind != LineParser::Checksum::None) {
+        t.said = said;
+        t.actual = actual;
+    }
+    t.line = std::string(p.line(), p.length());
+    REQUIRE(std::strlen(p.line()) == p.length());
+    return t;
+}
+
+}  // namespace
+
+TEST_CASE("parser checksum: *HH is the XOR of the bytes before '*', either case, cut off") {
+    using C = LineParser::Checksum;
+    LineParser p;
+    // 'i' ^ 'd' = 0x69 ^ 0x64 = 0x0D.
+    Taken t = take(p, "id*0D\n");
+    CHECK(t.kind == C::Good);
+    CHECK(t.line == "id");
+    CHECK(t.said == 0x0D);
+    t = take(p, "id*0d\n");
+    CHECK(t.kind == C::Good);
+    CHECK(t.line == "id");
+    t = take(p, "id*0E\n");
+    CHECK(t.kind == C::Bad);
+    CHECK(t.said == 0x0E);
+    CHECK(t.actual == 0x0D);
+    CHECK(t.line == "id");
+    // 'a' ^ 'b' = 0x03; "ab*03"; an upper/lower mix in the digits.
+    t = take(p, "AbC*4a\n");  // 0x41 ^ 0x62 ^ 0x43 = 0x60
+    CHECK(t.kind == C::Bad);
+    CHECK(t.actual == 0x60);
+    t = take(p, "AbC*60\n");
+    CHECK(t.kind == C::Good);
+    CHECK(t.line == "AbC");
+    t = take(p, "xy*fF\n");  // 'x' ^ 'y' = 0x01: a wrong one with both digits hex
+    CHECK(t.kind == C::Bad);
+    CHECK(t.said == 0xFF);
+    // A line that is only a suffix: the XOR of nothing is 0.
+    t = take(p, "*00\n");
+    CHECK(t.kind == C::Good);
+    CHECK(t.line.empty());
+    // A '*' inside the body is part of it; only the last three characters count.
+    t = take(p, "a*b*4B\n");  // 'a' ^ '*' ^ 'b' = 0x61 ^ 0x2A ^ 0x62 = 0x29
+    CHECK(t.kind == C::Bad);
+    CHECK(t.actual == 0x29);
+    CHECK(t.line == "a*b");
+}
+
+TEST_CASE("parser checksum: a '*' without exactly two hex digits at the very end is text") {
+    using C = LineParser::Checksum;
+    LineParser p;
+    for (const char* s : {"help*1", "id*", "id*0", "id*0G", "id*G0", "id*0D ", "id*0D0", "id**0",
+                          "id *1", "*1", "*", "0D", "id0D", "id+0D", "id*-1", "id* 0D"}) {
+        CAPTURE(s);
+        const Taken t = take(p, std::string(s) + "\n");
+        REQUIRE(t.fed == "L");
+        CHECK(t.kind == C::None);
+        CHECK(t.line == s);
+    }
+}
+
+TEST_CASE("parser checksum: it covers the edited line; the 96-character limit includes it") {
+    using C = LineParser::Checksum;
+    LineParser p;
+    // Typed with mistakes and corrected: the checksum is over what remains.
+    Taken t = take(p, "ix\bd*0E\b\x7f" "0D\n");
+    CHECK(t.kind == C::Good);
+    CHECK(t.line == "id");
+    t = take(p, "rm X.TXT*00\x15id*0D\n");  // Ctrl-U dropped the first command
+    CHECK(t.kind == C::Good);
+    CHECK(t.line == "id");
+    // 93 characters and the suffix: 96, accepted. 94 and the suffix: too long.
+    std::string body(93, 'a');  // 93 'a's XOR to 'a' = 0x61
+    t = take(p, body + "*61\n");
+    CHECK(t.kind == C::Good);
+    CHECK(t.line == body);
+    body += 'a';                // 94 'a's XOR to 0
+    CHECK(feed_all(p, body + "*00\n") == "T");
+    CHECK(p.dropped_length() == 97);
+    // Garbage stays garbage, whatever follows.
+    CHECK(feed_all(p, std::string("i\x01" "d*0D\n")) == "G");
+}

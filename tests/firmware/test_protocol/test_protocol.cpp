@@ -400,7 +400,8 @@ TEST_CASE("random bytes: every reply is a known line kind, one per line, state u
     CHECK(out.size() <= expect_min_lines);
     for (const auto& l : out) {
         const bool known = starts(l, "err garbage line ") || starts(l, "err too_long line ") ||
-                           starts(l, "err unknown_command ") || starts(l, "err bad_argument ");
+                           starts(l, "err unknown_command ") || starts(l, "err bad_argument ") ||
+                           starts(l, "err checksum line ");
         if (!known) FAIL_CHECK(l);
         REQUIRE(l.size() < dfr::Protocol::kMaxOutLine);
     }
@@ -662,4 +663,324 @@ TEST_CASE("help lists header") {
     const auto out = r.cmd("help\n");
     REQUIRE(out.size() == 1);
     CHECK(out[0].find(" | header | ") != std::string::npos);
+}
+
+// ---------------------------------------------------------------------------
+// Command-line checksums: `LINE*HH`, HH = XOR of the bytes of LINE.
+
+namespace {
+
+// The line with its checksum suffix, computed here from the definition.
+std::string summed(const std::string& line, bool lower_hex = false) {
+    unsigned x = 0;
+    for (unsigned char c : line) x ^= c;
+    char hh[3];
+    std::snprintf(hh, sizeof(hh), lower_hex ? "%02x" : "%02X", x);
+    return line + "*" + hh;
+}
+
+// The same line with a checksum that is wrong by `delta` (nonzero).
+std::string missummed(const std::string& line, unsigned delta) {
+    unsigned x = 0;
+    for (unsigned char c : line) x ^= c;
+    char hh[3];
+    std::snprintf(hh, sizeof(hh), "%02X", (x ^ delta) & 0xFFu);
+    return line + "*" + hh;
+}
+
+}  // namespace
+
+TEST_CASE("checksum: ok id says cmd_checksum=1 after the other keys") {
+    Rig r;
+    const auto out = r.cmd("id\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "ok id device=dfr fw=9.8.7 protocol=1 card_format=1 build=test cmd_checksum=1");
+}
+
+TEST_CASE("checksum: a valid suffix (upper or lower case hex) runs the command") {
+    Rig r;
+    r.target.files["OLD.TXT"] = "x";
+    r.target.files["LOG00002.TXT"] = make_file(300, 11);
+    CHECK(summed("id") == "id*0D");  // the example of docs/serial-protocol.md
+    auto out = r.cmd("id*0D\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "ok id "));
+    out = r.cmd("id*0d\r\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "ok id "));
+
+    out = r.cmd(summed("stop", true) + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "ok stop "));
+    CHECK_FALSE(r.target.recording);
+    out = r.cmd(summed("start") + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "ok start "));
+    CHECK(r.target.recording);
+    out = r.cmd(summed("rate 100", true) + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "ok rate hz=100 rec=1");
+    out = r.cmd(summed("delete old.txt") + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "ok delete name=OLD.TXT");
+    CHECK(r.target.files.count("OLD.TXT") == 0);
+
+    // A transfer and a list with suffixes give the same reply as without.
+    const auto plain = r.cmd("get LOG00002.TXT 10 200\nlist\nstatus\n");
+    const auto checked =
+        r.cmd(summed("get LOG00002.TXT 10 200") + "\n" + summed("LIST", true) + "\n" + summed("status") + "\n");
+    REQUIRE(plain.size() == checked.size());
+    CHECK(decode_get(checked).ok);
+    CHECK(decode_get(checked).data == r.target.files["LOG00002.TXT"].substr(10, 200));
+    for (size_t k = 0; k + 1 < plain.size(); ++k) CHECK(plain[k] == checked[k]);
+    CHECK(starts(checked.back(), "ok status "));
+    CHECK(r.proto.counters().checked == 9);
+    CHECK(r.proto.counters().checksum == 0);
+    CHECK(r.proto.counters().errors == 0);
+
+    // The suffix is stripped before the words are split: its arguments are checked as before.
+    out = r.cmd(summed("rate 9") + "\n" + summed("get A.TXT 1 2 3") + "\n" + summed("frob") + "\n");
+    REQUIRE(out.size() == 3);
+    CHECK(out[0] == "err bad_argument rate must be an integer from 10 to 400 Hz, got \"9\"");
+    CHECK(starts(out[1], "err bad_argument too many arguments"));
+    CHECK(out[2] == "err unknown_command \"frob\" (type help)");
+}
+
+TEST_CASE("checksum: a wrong suffix is one err line and the command does not run") {
+    Rig r;
+    r.target.files["LOG00001.TXT"] = "one";
+    r.target.files["LOG00003.TXT"] = "three";
+    r.target.recording = false;
+
+    auto out = r.cmd("id*0E\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "err checksum line 1: the line says 0E, its bytes give 0D; line ignored");
+
+    const std::string rm = missummed("delete LOG00003.TXT", 0x01);
+    out = r.cmd(rm + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "err checksum line 2: the line says "));
+    CHECK(r.target.files.count("LOG00003.TXT") == 1);
+    CHECK(r.target.deletes == 0);
+
+    out = r.cmd(missummed("start", 0x80) + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "err checksum line 3: "));
+    CHECK_FALSE(r.target.recording);
+    CHECK(r.target.starts == 0);
+
+    out = r.cmd(missummed("rate 200", 0x10) + "\n" + missummed("stream on", 0x42) + "\n" +
+                missummed("get LOG00001.TXT", 0xFF) + "\n" + missummed("header", 0x08) + "\n" +
+                missummed("list", 0x04) + "\n");
+    REQUIRE(out.size() == 5);
+    for (const auto& l : out) CHECK(starts(l, "err checksum line "));
+    CHECK(r.target.rate == 40);
+    CHECK(r.target.rate_sets == 0);
+    CHECK(r.target.header_begins == 0);
+    CHECK(r.proto.idle());
+
+    // The message quotes both values; lower-case digits are read as hex.
+    out = r.cmd("stop*ab\n");  // 's'^'t'^'o'^'p' = 0x73^0x74^0x6F^0x70 = 0x18
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "err checksum line 9: the line says AB, its bytes give 18; line ignored");
+
+    // Counted: checksum errors are err lines, so status rx_errors includes them.
+    CHECK(r.proto.counters().checksum == 9);
+    out = r.cmd("status\n");
+    REQUIRE(out.size() == 1);
+    CHECK(key(out[0], "rx_errors") == "9");
+    CHECK(key(out[0], "rx_lines") == "10");
+    CHECK(key(out[0], "stream") == "0");
+
+    // Lines without a suffix work as before, and after a bad one the next good one runs.
+    out = r.cmd("delete LOG00003.TXT\n" + summed("start") + "\n");
+    REQUIRE(out.size() == 2);
+    CHECK(out[0] == "ok delete name=LOG00003.TXT");
+    CHECK(starts(out[1], "ok start "));
+    CHECK(r.target.recording);
+}
+
+TEST_CASE("checksum: '*' with one digit, non-hex digits or trailing text is no suffix (as before)") {
+    Rig r;
+    r.target.files["A.TXT"] = "hello";
+    const char* cases[][2] = {
+        {"help*1", "err unknown_command \"help*1\" (type help)"},
+        {"id*", "err unknown_command \"id*\" (type help)"},
+        {"id*0G", "err unknown_command \"id*0G\" (type help)"},
+        {"id*0D ", "err unknown_command \"id*0D\" (type help)"},
+        {"id* 0D", "err unknown_command \"id*\" (type help)"},
+        {"rm A.TXT*", "err bad_argument not an 8.3 file name: \"A.TXT*\""},
+        {"rm A.TXT*4", "err bad_argument not an 8.3 file name: \"A.TXT*4\""},
+        {"rate 100*xy", "err bad_argument rate must be an integer from 10 to 400 Hz, got \"100*xy\""},
+    };
+    for (const auto& c : cases) {
+        CAPTURE(c[0]);
+        const auto out = r.cmd(std::string(c[0]) + "\n");
+        REQUIRE(out.size() == 1);
+        CHECK(out[0] == c[1]);
+    }
+    CHECK(r.target.files.count("A.TXT") == 1);
+    CHECK(r.target.rate == 40);
+    CHECK(r.proto.counters().checksum == 0);
+    CHECK(r.proto.counters().checked == 0);
+    // A space before the suffix belongs to the line: "id *0D" is "id " with a wrong
+    // checksum ('i' ^ 'd' ^ ' ' = 0x2D), and with the right one it is id.
+    auto out = r.cmd("id *0D\n");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "err checksum line 9: the line says 0D, its bytes give 2D; line ignored");
+    out = r.cmd(summed("id ") + "\n");
+    REQUIRE(out.size() == 1);
+    CHECK(starts(out[0], "ok id "));
+}
+
+namespace {
+
+// What the recorder does with one input: its reply and the state it leaves.
+struct Outcome {
+    std::vector<std::string> reply;
+    std::string state;
+};
+
+Outcome run_on_fresh_rig(const std::string& input, bool recording) {
+    Rig r;
+    r.target.recording = recording;
+    r.target.files["LOG00001.TXT"] = make_file(5000, 21);
+    r.target.files["LOG00002.TXT"] = make_file(9000, 22);
+    r.target.files["LOG00003.TXT"] = make_file(700, 23);
+    Outcome o;
+    o.reply = r.cmd(input);
+    // The state: files, recording, rate, session, calls made, stream setting.
+    std::ostringstream st;
+    for (const auto& f : r.target.files) st << f.first << ':' << f.second.size() << ' ';
+    st << "rec=" << r.target.recording << " rate=" << r.target.rate << " session=" << r.target.session
+       << " starts=" << r.target.starts << " stops=" << r.target.stops
+       << " deletes=" << r.target.deletes << " rate_sets=" << r.target.rate_sets
+       << " header_begins=" << r.target.header_begins;
+    const auto status = r.cmd("status\n");
+    REQUIRE(status.size() == 1);
+    st << " stream=" << key(status[0], "stream");
+    o.state = st.str();
+    return o;
+}
+
+bool all_err(const std::vector<std::string>& lines) {
+    for (const auto& l : lines) {
+        if (!starts(l, "err ")) return false;
+    }
+    return true;
+}
+
+}  // namespace
+
+TEST_CASE("checksum: every single bit flip and every dropped byte of a suffixed line is caught") {
+    // The lines a host sends, each from the state it would send it in.
+    const std::pair<const char*, bool> lines[] = {
+        {"id", true},
+        {"status", true},
+        {"list", true},
+        {"header", true},
+        {"start", false},
+        {"stop", true},
+        {"rate 100", true},
+        {"stream 5", true},
+        {"stream off", true},
+        {"get LOG00001.TXT", true},
+        {"get LOG00001.TXT 0", true},
+        {"get LOG00002.TXT 4096 1000", true},
+        {"delete LOG00001.TXT", true},
+        {"rm LOG00003.TXT", false},
+    };
+    const Outcome nothing = run_on_fresh_rig("", true);
+    const Outcome nothing_stopped = run_on_fresh_rig("", false);
+    int variants = 0, refused = 0, intended = 0, split = 0, star_dropped = 0;
+    for (const auto& [text, recording] : lines) {
+        const std::string good = summed(text) + "\n";
+        const Outcome want = run_on_fresh_rig(good, recording);
+        REQUIRE(!want.reply.empty());
+        REQUIRE(!starts(want.reply.back(), "err "));
+        const std::string& unchanged = recording ? nothing.state : nothing_stopped.state;
+        const std::string t(text);
+        const bool read_only = t == "id" || t == "status" || t == "list" || t == "header" ||
+                               t == "stream off" || starts(t, "get ");
+        CHECK(read_only == (want.state == unchanged || t == "header"));
+        const size_t star = good.size() - 4;  // position of '*'
+        // Damaged copies; the next line end (from the next command) follows them.
+        std::vector<std::pair<std::string, std::string>> damaged;  // input, description
+        for (size_t pos = 0; pos < good.size(); ++pos) {
+            for (int bit = 0; bit < 8; ++bit) {
+                std::string d = good;
+                d[pos] = static_cast<char>(d[pos] ^ (1 << bit));
+                damaged.emplace_back(d + "\n", "flip byte " + std::to_string(pos) + " bit " +
+                                                   std::to_string(bit));
+            }
+            std::string d = good;
+            d.erase(pos, 1);
+            damaged.emplace_back(d + "\n", "drop byte " + std::to_string(pos));
+        }
+        for (const auto& [input, what] : damaged) {
+            CAPTURE(text);
+            CAPTURE(what);
+            ++variants;
+            const Outcome got = run_on_fresh_rig(input, recording);
+            const bool at_star = what == "drop byte " + std::to_string(star) ||
+                                 starts(what, "flip byte " + std::to_string(star) + " ");
+            if (all_err(got.reply) && got.state == unchanged) {
+                ++refused;  // nothing ran (an err line, or silence: the host times out and resends)
+            } else if (got.reply == want.reply && got.state == want.state) {
+                ++intended;  // the damage fell on the line end: the intended line, intact
+            } else if (at_star && got.state == want.state &&
+                       std::equal(want.reply.begin(), want.reply.end(), got.reply.begin()) &&
+                       all_err(std::vector<std::string>(got.reply.begin() + want.reply.size(),
+                                                        got.reply.end()))) {
+                // '*' became a line end: the intact body ran, "HH" was refused.
+                ++split;
+                CHECK(got.reply.size() == want.reply.size() + 1);
+            } else if (at_star && starts(what, "drop") && !got.reply.empty() &&
+                       got.reply.front() != want.reply.front()) {
+                // Without its '*' the digits joined the last word: a number grew
+                // (get OFFSET/LENGTH, stream N). Never a delete or a state change
+                // other than the stream setting; the reply's first line differs
+                // from the intended one in the field the host checks.
+                ++star_dropped;
+                CHECK((starts(text, "get ") || starts(text, "stream ")));
+                CHECK(got.state.substr(0, got.state.find(" stream=")) ==
+                      want.state.substr(0, want.state.find(" stream=")));
+            } else {
+                FAIL_CHECK("damage not caught; reply: " << (got.reply.empty() ? "" : got.reply[0])
+                                                        << " state: " << got.state);
+            }
+        }
+    }
+    MESSAGE("variants " << variants << ": refused " << refused << ", intended " << intended
+                        << ", '*' became a line end " << split << ", '*' dropped into a number "
+                        << star_dropped);
+    CHECK(refused > 0.9 * variants);
+}
+
+TEST_CASE("checksum: Ctrl-C and CAN still stop get, list and header; suffixed input is held") {
+    Rig r;
+    r.target.files["LOG00007.TXT"] = make_file(20000, 31);
+    r.port.send(summed("get LOG00007.TXT") + "\n");
+    for (int i = 0; i < 4; ++i) r.proto.poll();
+    r.port.send(summed("id") + "\n" + missummed("status", 1) + "\n\x03" + summed("list") + "\n");
+    auto out = r.cmd("");
+    const GetResult g = decode_get(out);
+    CHECK_FALSE(g.ok);
+    CHECK(g.data.size() < 20000);
+    REQUIRE(out.size() >= 5);
+    CHECK(out[out.size() - 5] == "err aborted get LOG00007.TXT stopped at offset " +
+                                     std::to_string(g.data.size()) + " (Ctrl-C)");
+    CHECK(starts(out[out.size() - 4], "ok id "));  // held lines run after it, in order
+    CHECK(starts(out[out.size() - 3], "err checksum line "));
+    CHECK(out[out.size() - 2] == "file LOG00007.TXT 20000");
+    CHECK(out.back() == "ok list files=1");
+
+    out = r.cmd(summed("header") + "\n\x18" + summed("status") + "\n");
+    REQUIRE(out.size() == 2);
+    CHECK(out[0] == "err aborted header session=1 after 0 lines (Ctrl-C)");
+    CHECK(starts(out[1], "ok status "));
+    out = r.cmd(summed("list") + "\n\x03");
+    REQUIRE(out.size() == 1);
+    CHECK(out[0] == "err aborted list (Ctrl-C)");
+    CHECK(r.proto.counters().aborted == 3);
 }
