@@ -715,3 +715,101 @@ TEST_CASE("protocol header on the real recorder: aborted by Ctrl-C mid-reply, th
     REQUIRE(card.size() == 1);
     CHECK(lines == card[0]);
 }
+
+namespace {
+
+// `line*HH`: the command-line checksum (XOR of the line's bytes), computed here.
+std::string with_sum(const std::string& line, unsigned wrong_by = 0) {
+    unsigned x = 0;
+    for (unsigned char c : line) x ^= c;
+    char hh[3];
+    std::snprintf(hh, sizeof(hh), "%02X", (x ^ wrong_by) & 0xFFu);
+    return line + "*" + hh + "\n";
+}
+
+bool exists(const std::string& path) {
+    struct stat sb;
+    return ::stat(path.c_str(), &sb) == 0;
+}
+
+}  // namespace
+
+TEST_CASE("protocol on the real recorder: command checksums; a damaged line changes nothing") {
+    const std::string dir = temp_dir();
+    {
+        FILE* f = std::fopen((dir + "/OLD.TXT").c_str(), "w");
+        REQUIRE(f != nullptr);
+        std::fputs("an old file\n", f);
+        std::fclose(f);
+    }
+    Options o;
+    o.out_dir = dir;
+    o.file_bytes = 1u << 20;
+    const RecorderConfig cfg = configFor(o);
+    Rig rig(o, cfg);
+    REQUIRE(rig.rec.begin() == Status::Ok);
+    RecorderTarget target(rig.rec, rig.card, "test");
+    StringPort port;
+    Protocol proto(target, port);
+    uint64_t t = 0;
+    auto run = [&](int ticks) {
+        for (int i = 0; i < ticks; ++i) {
+            t += rig.rec.period_us();
+            rig.tickAt(t, RowFault::None);
+            rig.rec.poll();
+            proto.poll();
+        }
+    };
+    run(20);
+    port.in += "id\n";
+    run(2);
+    CHECK(port.out.rfind("ok id device=dfr fw=", 0) == 0);
+    CHECK(port.out.find(" build=test cmd_checksum=1\n") != std::string::npos);
+
+    // Wrong checksums: refused, nothing happens.
+    port.out.clear();
+    port.in += with_sum("delete OLD.TXT", 0x04) + with_sum("stop", 0x20) + with_sum("rate 100", 0x01);
+    run(5);
+    CHECK(exists(dir + "/OLD.TXT"));
+    CHECK(rig.rec.status().recording);
+    CHECK(rig.rec.status().rate_hz == 40);
+    size_t refused = 0;
+    for (size_t p = port.out.find("err checksum line "); p != std::string::npos;
+         p = port.out.find("err checksum line ", p + 1)) {
+        ++refused;
+    }
+    CHECK(refused == 3);
+
+    // Right ones: done.
+    port.out.clear();
+    port.in += with_sum("stop");
+    run(3);
+    CHECK_FALSE(rig.rec.status().recording);
+    port.in += with_sum("start", 0x80);
+    run(3);
+    CHECK_FALSE(rig.rec.status().recording);
+    port.in += with_sum("delete old.txt");
+    run(3);
+    CHECK_FALSE(exists(dir + "/OLD.TXT"));
+    port.in += with_sum("start");
+    run(30);
+    CHECK(rig.rec.status().recording);
+    CHECK(port.out.find("ok stop session=1") != std::string::npos);
+    CHECK(port.out.find("ok delete name=OLD.TXT") != std::string::npos);
+    CHECK(port.out.find("ok start") != std::string::npos);
+    CHECK(proto.counters().checksum == 4);
+    CHECK(proto.counters().checked == 3);
+
+    // A suffixed transfer gives the card's bytes.
+    rig.finish(t, cfg, 0);
+    const std::string disk = read_file(dir + "/LOG00001.TXT");
+    port.out.clear();
+    port.in += with_sum("get LOG00001.TXT 0 4000");
+    for (int k = 0; k < 1000 && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
+    int bad = 0;
+    CHECK(data_of(port.out, &bad) == disk.substr(0, 4000));
+    CHECK(bad == 0);
+    CHECK(port.out.find("ok get name=LOG00001.TXT offset=0 length=4000 crc=") != std::string::npos);
+    const Card card = parse_card(disk);
+    CHECK(card.sessions.size() == 2);
+}
