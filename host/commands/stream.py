@@ -185,13 +185,24 @@ def stream_off(link: SerialLink) -> None:
 
 
 def samples(link: SerialLink, every: int, *, duration_s: float | None = None,
-            count: int | None = None, poll_s: float = _POLL_S) -> Iterator[StreamSample]:
+            count: int | None = None, poll_s: float = _POLL_S,
+            silence_s: float | None = None) -> Iterator[StreamSample]:
     """Live samples in arrival order, until ``duration_s`` or ``count`` (or forever).
-    The caller switches the stream on first and off after."""
+    The caller switches the stream on first and off after. After ``silence_s``
+    without a sample a note goes to stderr (once per silence)."""
     end = None if duration_s is None else time.monotonic() + duration_s
     got = 0
+    heard = time.monotonic()
+    told = False
     while True:
         batch = poll_samples(link, every)
+        now = time.monotonic()
+        if batch:
+            heard, told = now, False
+        elif silence_s is not None and not told and now - heard > silence_s:
+            print(f"{PROG}: no sample for {now - heard:.1f} s (the stream is on; is the "
+                  f"sampler running?)", file=sys.stderr, flush=True)
+            told = True
         for s in batch:
             yield s
             got += 1
@@ -343,13 +354,17 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
             except OSError as exc:
                 raise StreamError(f"cannot write {args.output}.part: "
                                   f"{exc.strerror or exc}") from exc
+        if link.status().get("rec") == 0:
+            print(f"{PROG}: the recorder is not recording; the live stream has samples only "
+                  f"while it records (`host start`)", file=sys.stderr)
         printer = None
         next_print = 0.0
         link.stream_samples.clear()
         t0 = time.monotonic()
         try:
             link.set_stream(args.every)
-            for s in samples(link, args.every, duration_s=args.duration, count=args.count):
+            for s in samples(link, args.every, duration_s=args.duration, count=args.count,
+                             silence_s=max(args.timeout, 1.0)):
                 prev = tally.last
                 if prev is not None and s.seq <= prev.seq:
                     # a new session on the recorder (start, stop/start, rate change)
