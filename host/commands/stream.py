@@ -339,6 +339,7 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
     tally = Tally()
     t0 = time.monotonic()
     interrupted = False
+    pipe_closed = False
     state = "ok"
     elapsed = 0.0
     try:
@@ -405,6 +406,8 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
                     next_print = now + args.print_every_s
         except KeyboardInterrupt:
             interrupted = True
+        except BrokenPipeError:
+            pipe_closed = True      # the reader of our output went away (`| head`)
         finally:
             elapsed = time.monotonic() - t0
             try:
@@ -434,6 +437,9 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
                 print(f"{PROG}: cannot finish {args.output}: {exc}", file=sys.stderr)
                 state = "error"
     _summary(tally, elapsed, args, out, interrupted)
+    if pipe_closed:
+        raise BrokenPipeError  # host.cli ends quietly (and keeps the interpreter from
+        #                        complaining about stdout at exit)
     return 1 if state in ("error", "off-failed") else 0
 
 

@@ -5,6 +5,8 @@ protocol and sampler), and against a tiny fake recorder without the
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -202,7 +204,8 @@ def test_every_nth_sample(served, capsys):
                  "--print-every-s", "0"]) == 0
     seq = np.array([int(r[0]) for r in _rows(capsys.readouterr().out)])
     assert seq.size == 20
-    assert np.all(np.diff(seq) >= 5) and np.all(np.diff(seq) % 5 == 0)
+    # every 5th: the next one is due 5 after the last sent (later if the link lagged)
+    assert np.all(np.diff(seq) >= 5) and np.median(np.diff(seq)) == 5
 
 
 # ---- a recorder whose firmware has no `header` command -----------------------------------
@@ -317,3 +320,16 @@ def test_a_stopped_recorder_is_said_to_have_no_samples(recorder, tmp_path, capsy
         assert "not recording" in err and "host start" in err
         assert "0 samples received" in err
         assert _stream_setting(served.pty) == 0
+
+
+def test_a_closed_pipe_ends_quietly_and_switches_off(served, tmp_path):
+    out_file = tmp_path / "p.txt"
+    res = subprocess.run(f"{sys.executable} -m host stream --port {served.pty} "
+                         f"--print-every-s 0 -o {out_file} | head -3", shell=True,
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0
+    assert len(res.stdout.splitlines()) == 3
+    assert "Traceback" not in res.stderr and "Broken pipe" not in res.stderr
+    assert "samples written to" in res.stderr
+    assert read_card(out_file).sessions[0].n >= 2
+    assert _stream_setting(served.pty) == 0
