@@ -333,3 +333,27 @@ def test_a_closed_pipe_ends_quietly_and_switches_off(served, tmp_path):
     assert "samples written to" in res.stderr
     assert read_card(out_file).sessions[0].n >= 2
     assert _stream_setting(served.pty) == 0
+
+
+def test_a_recorder_that_goes_away_leaves_the_part_file(served, tmp_path, monkeypatch, capsys):
+    real = stream_cmd.poll_samples
+    calls = []
+
+    def poll_then_unplug(link, every):
+        calls.append(1)
+        if len(calls) == 10:
+            served.close()          # the recorder is gone (unplugged, reset)
+        return real(link, every)
+
+    monkeypatch.setattr(stream_cmd, "poll_samples", poll_then_unplug)
+    out_file = tmp_path / "u.txt"
+    assert main(["stream", "--port", served.pty, "--timeout", "0.3", "--duration", "20",
+                 "-o", str(out_file)]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert "could not switch the stream off" in err
+    assert f"{out_file}.part (not renamed" in err
+    assert not out_file.exists()
+    part = read_card(f"{out_file}.part")               # what arrived is still sound
+    assert part.sessions[0].n > 0
+    assert not [i for i in part.issues if i.severity != "info"]
