@@ -340,6 +340,7 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
     t0 = time.monotonic()
     interrupted = False
     pipe_closed = False
+    off_failed = ""
     state = "ok"
     elapsed = 0.0
     try:
@@ -413,7 +414,7 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
             try:
                 stream_off(link)
             except (LinkError, DeviceError, StreamError) as exc:
-                print(f"{PROG}: could not switch the stream off: {exc}", file=sys.stderr)
+                off_failed = f"{PROG}: could not switch the stream off: {exc}"
                 state = "off-failed"
     except StreamError as exc:
         print(f"{PROG}: {link.name}: {exc}", file=sys.stderr)
@@ -424,6 +425,8 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         state = "error"
+    if off_failed:
+        print(off_failed, file=sys.stderr)
     _close_span(tally)
     if out is not None:
         if state == "error":
