@@ -298,11 +298,9 @@ class Tally:
     gaps: int = 0                 # places where the stream skipped samples
     skipped: int = 0              # sampler samples the stream skipped there
     sessions: int = 1
-    first_t_us: int | None = None
     last: StreamSample | None = None
     first_in_session_t_us: int | None = None
     device_span_us: int = 0       # sum over sessions of (last - first t_us)
-    device_steps: int = 0         # sample intervals in those spans
 
 
 # ---------------------------------------------------------------------------- the command
@@ -394,8 +392,6 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
                     out.sample(s)
                 if tally.first_in_session_t_us is None:
                     tally.first_in_session_t_us = s.t_us
-                if tally.first_t_us is None:
-                    tally.first_t_us = s.t_us
                 tally.received += 1
                 tally.last = s
                 now = time.monotonic()
