@@ -421,6 +421,8 @@ def _run(link: SerialLink, args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         state = "error"
+    except KeyboardInterrupt:       # before the stream was on, or a second Ctrl-C
+        interrupted = True
     if off_failed:
         print(off_failed, file=sys.stderr)
     _close_span(tally)
