@@ -29,6 +29,7 @@ import math
 import os
 import random
 import select
+import termios
 import threading
 import time
 import tty
@@ -183,8 +184,11 @@ class _Direction:
 
 
 def _open_raw(path: str) -> int:
+    """Open a pty in raw mode, dropping whatever waits in it unread (as a
+    fresh connection does: pyserial's open does the same)."""
     fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
     tty.setraw(fd)
+    termios.tcflush(fd, termios.TCIFLUSH)
     return fd
 
 
@@ -222,9 +226,14 @@ class PtyProxy:
         self._thread.start()
 
     # ---- control ---------------------------------------------------------
-    def set_plan(self, plan: Plan) -> None:
-        """Apply ``plan`` from now on (its cut counts from now); heals any cut."""
+    def set_plan(self, plan: Plan, drop_in_flight: bool = False) -> None:
+        """Apply ``plan`` from now on (its cut counts from now); heals any cut.
+        Bytes already held (delayed, stalled) still arrive, unless
+        ``drop_in_flight`` (a new cable: counted as lost in a cut)."""
         with self._lock:
+            if drop_in_flight:
+                for d in self._dirs.values():
+                    d.discard()
             self.plan = plan
             self._dirs["to_host"].set_faults(plan.to_host)
             self._dirs["to_device"].set_faults(plan.to_device)

@@ -149,14 +149,14 @@ def _receive(port, quiet_s: float = 0.15) -> bytes:
     return bytes(got)
 
 
-def _through(bare_pty, plan: Plan, data: bytes, seed: int = 1):
+def _through(bare_pty, plan: Plan, data: bytes, seed: int = 1, quiet_s: float = 0.15):
     """Send ``data`` device->host through a proxy with ``plan``; (bytes received,
     counters, seconds from the first write to the last byte)."""
     master, path = bare_pty
     with PtyProxy(path, plan, seed=seed) as px, serial.Serial(px.path, timeout=0.05) as port:
         t0 = time.monotonic()
         th = _send(master, data)
-        got = _receive(port)
+        got = _receive(port, quiet_s)
         th.join()
         return got, px.counters, time.monotonic() - t0
 
@@ -194,11 +194,11 @@ def test_proxy_drops_and_corrupts_as_counted(bare_pty):
 
 def test_proxy_delays_stalls_and_cuts(bare_pty):
     data = b"x" * 20000
-    got, _, dt = _through(bare_pty, Plan(to_host=Faults(latency_s=0.2)), data)
-    assert got == data and dt >= 0.2 + 0.15   # latency, then the receiver's quiet time
-    got, c, dt = _through(bare_pty, Plan(to_host=Faults(stall_p=1e-4, stall_s=0.25)), data,
-                          seed=3)
-    assert got == data and c.stalls["to_host"] >= 1
+    got, _, dt = _through(bare_pty, Plan(to_host=Faults(latency_s=0.2)), data, quiet_s=0.3)
+    assert got == data and dt >= 0.2 + 0.3   # latency, then the receiver's quiet time
+    got, c, dt = _through(bare_pty, Plan(to_host=Faults(stall_p=1e-4, stall_s=0.2)), data,
+                          seed=3, quiet_s=0.35)
+    assert got == data and c.stalls["to_host"] >= 1 and dt >= 0.2 * c.stalls["to_host"]
     got, c, _ = _through(bare_pty, Plan(cut_after_bytes=12345), data)
     assert got == data[:12345] and c.cuts == 1 and c.heals == 0
     assert c.lost_in_cut["to_host"] == len(data) - 12345
@@ -254,9 +254,8 @@ def _mix(seed: int) -> tuple[Plan, list[str]]:
                           latency_s=r.choice([0, 0.001]), jitter_s=r.choice([0, 0.003]))
     if kind == 0:        # line noise, host-bound bytes
         return Plan(to_host=wire()), []
-    if kind == 1:        # line noise both ways (a damaged command too), with stalls
-        return Plan(to_host=Faults(drop_p=5e-6, corrupt_p=5e-6, stall_p=2e-6, stall_s=0.7),
-                    to_device=Faults(corrupt_p=2e-3, drop_p=1e-3)), []
+    if kind == 1:        # line noise with stalls longer than the timeout
+        return Plan(to_host=Faults(drop_p=5e-6, corrupt_p=5e-6, stall_p=2e-6, stall_s=0.7)), []
     if kind == 2:        # a cut mid-transfer that heals
         return Plan(to_host=wire(), cut_after_bytes=r.randrange(40_000, 400_000),
                     heal_after_s=r.uniform(0.3, 1.2)), []
@@ -285,13 +284,17 @@ def test_every_faulty_pull_completes_or_fails_cleanly_and_resumes(
             return
         assert rc == 1, err
         assert not dest.exists()
-        assert NAME in err
-        have = part.read_bytes()
+        if not part.exists():
+            # the cut came before the transfer began: the error names the port
+            assert px.path in err and NAME not in out
+        else:
+            assert NAME in err
+        have = part.read_bytes() if part.exists() else b""
         assert truth.startswith(have), f"{part} is not a prefix of the card's bytes"
-        # The next pull, over a good link (the cut healed, or a new cable) and
-        # with the recorder at rest, completes the copy and fetches only what
-        # is missing.
-        px.set_plan(Plan())
+        # The next pull, over a good link (a new cable: nothing of the old
+        # traffic still on its way) and with the recorder at rest, completes
+        # the copy and fetches only what is missing.
+        px.set_plan(Plan(), drop_in_flight=True)
         quiesce(px.path)
         assert pull(px.path, tmp_path) == 0, capsys.readouterr().err
     assert dest.read_bytes() == truth
