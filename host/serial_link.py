@@ -276,12 +276,16 @@ class SerialLink:
         lines: list[str] = []
         while True:
             line = self._next_reply_line(deadline)
-            if line.startswith("err aborted"):
+            if line.startswith("err aborted") or _is_stray(line):
                 continue
             if line.startswith("err "):
                 self._raise_err(line, text)
             if line == f"ok {word}" or line.startswith(f"ok {word} "):
                 return lines, line
+            if line.startswith("ok "):
+                # the reply to a command sent earlier and answered twice
+                log.debug("%s: stale reply skipped: %r", self.name, line[:80])
+                continue
             lines.append(line)
             deadline = time.monotonic() + self.timeout_s
 
@@ -391,11 +395,20 @@ class SerialLink:
 
     def rate(self, hz: int | None = None) -> int:
         """Set the sampler rate (10-400 Hz) or, with None, read it."""
-        return int(self.command_fields("rate" if hz is None else f"rate {int(hz)}")["hz"])
+        got = int(self.command_fields("rate" if hz is None else f"rate {int(hz)}")["hz"])
+        if hz is not None and got != int(hz):
+            raise LinkError(f"asked for {int(hz)} Hz, the recorder says {got} Hz")
+        return got
 
     def set_stream(self, every: int) -> None:
         """Stream every Nth sample (0 = off)."""
-        self.command(f"stream {int(every)}")
+        got = self.command_fields(f"stream {int(every)}").get("every")
+        if got != int(every):
+            # a damaged line can still be a valid one ('stream 5*09' without its '*')
+            got = self.command_fields(f"stream {int(every)}").get("every")
+            if got != int(every):
+                raise LinkError(f"asked for stream every={int(every)}, the recorder "
+                                f"set {got}")
 
     def stream(self, duration_s: float, every: int = 1) -> list[StreamSample]:
         """Collect live samples for ``duration_s`` seconds, then switch the stream off."""
@@ -468,7 +481,7 @@ class SerialLink:
                     line = self._next_reply_line(deadline)
                     deadline = time.monotonic() + self.timeout_s
                     w = line.split()
-                    if line.startswith("err aborted"):
+                    if line.startswith("err aborted") or _is_stray(line):
                         continue
                     if w[0] == "err":
                         code = w[1] if len(w) > 1 else ""
@@ -632,6 +645,18 @@ class _Sink:
 
     def finish(self) -> None:
         self.zeros = 0  # a held NUL tail is blank space: dropped
+
+
+def _is_stray(line: str) -> bool:
+    """The recorder's answer to the two hex digits of a ``*HH`` suffix whose
+    ``*`` became a line end: the command ran, its digits come back as an
+    unknown command. It answers nothing we asked."""
+    w = line.split()
+    if len(w) < 3 or w[:2] != ["err", "unknown_command"]:
+        return False
+    q = w[2]
+    return len(q) == 4 and q[0] == q[3] == '"' and all(c in "0123456789abcdefABCDEF"
+                                                         for c in q[1:3])
 
 
 def _open_failure(device: str, exc: BaseException) -> str:

@@ -6,6 +6,7 @@ import argparse
 
 from host.commands._control import run_on_link
 from host.commands._device import add_port_arguments
+from host.serial_link import LinkError
 
 NAME = "rate"
 HELP = "read or set the sample rate (10-400 Hz; while recording a new session starts)"
@@ -32,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     def action(link) -> list[str]:
         f = link.command_fields("rate" if args.hz is None else f"rate {args.hz}")
+        if args.hz is not None and f.get("hz") != args.hz:
+            raise LinkError(f"asked for {args.hz} Hz, the recorder says {f.get('hz')} Hz")
         rec = "recording" if f.get("rec") == 1 else "not recording"
         if args.hz is None:
             return [f"rate {f.get('hz')} Hz ({rec})"]

@@ -675,3 +675,18 @@ def test_pull_ingest_runs_ingest_on_what_arrived(monkeypatch, tmp_path, capsys):
     rows = (out / "flights.csv").read_text().splitlines()
     assert len(rows) == 1 + 12   # the example card's twelve throws
     assert not list(out.glob("*.png"))
+
+
+def test_stray_and_stale_replies_are_not_taken_for_the_answer():
+    """A '*HH' whose '*' became a line end: the command ran, then its two
+    digits come back as an unknown command; a command answered twice."""
+    dev, link = make_link({"A.TXT": b"abc" * 50})
+    dev.out += b'err unknown_command "4F" (type help)\nok rate hz=40 rec=1\n'
+    assert link.status()["seq"] == 42
+    dev.out += b'err unknown_command "0d" (type help)\n'
+    assert link.get("A.TXT").data == b"abc" * 50
+    dev.out += b"ok stop session=1 samples=3\n"
+    assert [f.name for f in link.list_files()] == ["A.TXT"]
+    dev.out += b'err unknown_command "frob" (type help)\n'
+    with pytest.raises(DeviceError, match="unknown_command"):
+        link.command("stop", retries=0)
