@@ -1,0 +1,239 @@
+#!/usr/bin/env python3
+"""Benchmark of `host pull` over a pty against the raw byte rate of a pty.
+
+A 10 MB card file, recorded by the native recorder itself (a CSV of random
+samples replayed into a card directory), is served by the native recorder
+on a pty (stopped, ``--no-start``). Side by side, three times:
+
+(a) raw: a separate process creates a pty (os.openpty, raw mode, as the
+    recorder does) and writes as many bytes into its master as a pull puts
+    on the wire, as fast as it can; this process reads the slave with
+    pyserial (the same read loop as host.serial_link: ``in_waiting`` bytes,
+    at least one);
+(b) pull: ``host.cli.main(["pull", ...])`` run in this process (in-process,
+    so its CPU time is this process's), over the recorder's pty, no proxy;
+(c) the recorder alone: `get` of the same bytes, its pty read with pyserial
+    and the bytes only counted (what the device side delivers without the
+    host's per-line work).
+
+Printed per round: bytes, seconds, MB/s of both; the ratio pull/raw in
+payload bytes (the file) and in wire bytes (``data`` lines carry the payload
+as hex: about 2.3x); the CPU seconds of the host and of the recorder during
+the pull; the load average. Then one pull under cProfile: the top functions
+by own time.
+
+Usage: python3 tools/bench/bench_pull.py [--mb 10] [--rounds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import cProfile
+import io
+import os
+import pstats
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import serial
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "host"))
+
+from native_recorder import Served, build_recorder  # noqa: E402
+
+from host.cli import main as host_main  # noqa: E402
+
+NAME = "LOG00001.TXT"
+CHUNK = 64
+HEADER = ("t_us,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
+          "mag_x_T,mag_y_T,mag_z_T")
+
+# The writer of the raw measurement: a pty in raw mode, bytes as fast as the
+# kernel takes them. argv: number of bytes. Prints the slave's path, then
+# waits for a line on stdin before writing, and exits when done.
+RAW_WRITER = r"""
+import os, sys, tty
+n = int(sys.argv[1])
+master, slave = os.openpty()
+tty.setraw(slave)
+print(os.ttyname(slave), flush=True)
+sys.stdin.readline()
+block = (b"data 123456 0123ABCD " + b"3" * 128 + b"\n") * 400
+while n > 0:
+    k = os.write(master, block[:n])
+    n -= k
+sys.stdin.readline()
+"""
+
+
+def make_card(exe: Path, card: Path, mb: float) -> bytes:
+    """The native recorder replays random samples (about ``mb`` MB of card)
+    into ``card``; returns its file's bytes without the NUL tail."""
+    rows = int(mb * 1e6 / 61.5)  # a sample line of these values is about 61.5 bytes
+    rng = np.random.default_rng(1)
+    t = 1000 + 25000 * np.arange(rows, dtype=np.int64)
+    vals = np.hstack([rng.uniform(-150, 150, (rows, 3)), rng.uniform(-40, 40, (rows, 3)),
+                      rng.uniform(-2e-4, 2e-4, (rows, 3))])
+    csv = card.parent / "rows.csv"
+    np.savetxt(csv, np.column_stack([t.astype(float), vals]), fmt=["%d"] + ["%.7g"] * 9,
+               delimiter=",", header=HEADER, comments="")
+    alloc = (int(mb * 1.5e6) // (1 << 20) + 2) << 20
+    res = subprocess.run([str(exe), "--csv", str(csv), "--out-dir", str(card),
+                          "--file-bytes", str(alloc), "--quiet"],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        raise SystemExit(f"replay failed: {res.stderr.strip()}")
+    csv.unlink()
+    return (card / NAME).read_bytes().rstrip(b"\0")
+
+
+def wire_bytes(payload: int, offset: int = 0) -> int:
+    """Bytes of the `data` lines that carry ``payload`` bytes from ``offset``
+    (`data OFFSET CRC HEX\\n`)."""
+    total = 0
+    for off in range(offset, offset + payload, CHUNK):
+        n = min(CHUNK, offset + payload - off)
+        total += 5 + len(str(off)) + 1 + 8 + 1 + 2 * n + 1
+    return total
+
+
+def raw_rate(nbytes: int) -> tuple[int, float]:
+    """(bytes, seconds) of one process writing ``nbytes`` into a pty and this
+    one reading them with pyserial."""
+    w = subprocess.Popen([sys.executable, "-c", RAW_WRITER, str(nbytes)],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    path = w.stdout.readline().strip()
+    got = 0
+    with serial.Serial(path, timeout=0.05) as port:
+        w.stdin.write("go\n")
+        w.stdin.flush()
+        t0 = time.perf_counter()
+        while got < nbytes:
+            got += len(port.read(min(max(port.in_waiting, 1), 65536)))
+        dt = time.perf_counter() - t0
+    w.stdin.write("done\n")
+    w.stdin.close()
+    w.wait(timeout=10)
+    return got, dt
+
+
+def recorder_rate(port_path: str, payload: int) -> tuple[int, float]:
+    """(wire bytes, seconds) of `get NAME 0 PAYLOAD` read from the recorder's
+    pty with pyserial and only counted (no parsing, no checks): what the
+    recorder and the pty deliver, without the host's per-line work."""
+    got = 0
+    tail = b""
+    with serial.Serial(port_path, timeout=0.05) as port:
+        port.write(b"\x03\nid\n")
+        buf = b""
+        while b"ok id" not in buf:
+            buf += port.read(4096)
+        time.sleep(0.05)
+        port.reset_input_buffer()
+        t0 = time.perf_counter()
+        port.write(f"get {NAME} 0 {payload}\n".encode())
+        while True:
+            chunk = port.read(min(max(port.in_waiting, 1), 65536))
+            got += len(chunk)
+            tail = (tail + chunk)[-200:]
+            i = tail.find(b"\nok get")
+            if i >= 0 and tail.endswith(b"\n") and tail.rfind(b"\n", 0, len(tail) - 1) <= i:
+                break
+        dt = time.perf_counter() - t0
+    return got, dt
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def pull_once(port: str, out: Path) -> float:
+    shutil.rmtree(out, ignore_errors=True)
+    sink = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(sink):
+        rc = host_main(["pull", "--port", port, "-o", str(out), "--no-progress", NAME])
+    dt = time.perf_counter() - t0
+    if rc != 0:
+        raise SystemExit(f"host pull failed (rc {rc}): {sink.getvalue()}")
+    return dt
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mb", type=float, default=10.0, help="card file size, MB (default 10)")
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+
+    exe = build_recorder()
+    with tempfile.TemporaryDirectory(prefix="bench_pull_") as tmp:
+        tmp = Path(tmp)
+        t = time.perf_counter()
+        data = make_card(exe, tmp / "card", args.mb)
+        payload = len(data)
+        wire = wire_bytes(payload)
+        print(f"card file {NAME}: {payload} bytes of data (+ NUL tail to "
+              f"{(tmp / 'card' / NAME).stat().st_size} bytes), recorded by the native "
+              f"recorder in {time.perf_counter() - t:.1f} s; {wire} bytes of `data` lines "
+              f"({wire / payload:.3f}x)")
+        print("host pull: in-process host.cli.main, no proxy; raw: pyserial reading a pty "
+              "written by another process as fast as it can, the same number of wire bytes")
+        print()
+        print(f"{'round':>5} {'raw MB':>8} {'raw s':>7} {'raw MB/s':>9} "
+              f"{'pull MB':>8} {'pull s':>7} {'pay MB/s':>9} {'wire MB/s':>9} "
+              f"{'pay/raw':>8} {'wire/raw':>8} {'host cpu':>8} {'rec cpu':>8} {'load1':>6}")
+        with Served(exe, tmp / "card", start=False) as rec:
+            out = tmp / "out"
+            pull_once(rec.pty, out)                  # warm-up: imports, caches
+            if (out / NAME).read_bytes() != data:
+                raise SystemExit("the pulled file differs from the card")
+            rows = []
+            for r in range(1, args.rounds + 1):
+                nraw, traw = raw_rate(wire)
+                nrec, trec = recorder_rate(rec.pty, payload)
+                c_host, c_rec = time.process_time(), cpu_s(rec.proc.pid)
+                tpull = pull_once(rec.pty, out)
+                c_host, c_rec = time.process_time() - c_host, cpu_s(rec.proc.pid) - c_rec
+                if (out / NAME).read_bytes() != data:
+                    raise SystemExit("the pulled file differs from the card")
+                raw_bps, pay_bps, wire_bps = nraw / traw, payload / tpull, wire / tpull
+                print(f"{r:>5} {nraw / 1e6:8.2f} {traw:7.3f} {raw_bps / 1e6:9.2f} "
+                      f"{payload / 1e6:8.2f} {tpull:7.3f} {pay_bps / 1e6:9.2f} "
+                      f"{wire_bps / 1e6:9.2f} {pay_bps / raw_bps:8.3f} "
+                      f"{wire_bps / raw_bps:8.3f} {c_host:8.2f} {c_rec:8.2f} "
+                      f"{os.getloadavg()[0]:6.2f}")
+                rows.append((r, nrec, trec, nrec / trec / raw_bps, wire_bps / (nrec / trec)))
+            print()
+            print("the recorder's `get` alone (its pty read with pyserial, bytes only counted, "
+                  "no parsing), same rounds:")
+            print(f"{'round':>5} {'wire MB':>8} {'s':>7} {'MB/s':>8} {'rec/raw':>8} "
+                  f"{'pull wire/rec':>13}")
+            for r, nrec, trec, rec_raw, pull_rec in rows:
+                print(f"{r:>5} {nrec / 1e6:8.2f} {trec:7.3f} {nrec / trec / 1e6:8.2f} "
+                      f"{rec_raw:8.3f} {pull_rec:13.3f}")
+            print()
+            prof = cProfile.Profile()
+            prof.enable()
+            tprof = pull_once(rec.pty, out)
+            prof.disable()
+        print(f"one pull under cProfile: {tprof:.2f} s; top 10 functions by own time:")
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(10)
+        lines = buf.getvalue().splitlines()
+        start = next(i for i, x in enumerate(lines) if x.strip().startswith("ncalls"))
+        print("\n".join(x.replace(str(ROOT) + "/", "") for x in lines[start:start + 11]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
