@@ -254,8 +254,9 @@ def _mix(seed: int) -> tuple[Plan, list[str]]:
                           latency_s=r.choice([0, 0.001]), jitter_s=r.choice([0, 0.003]))
     if kind == 0:        # line noise, host-bound bytes
         return Plan(to_host=wire()), []
-    if kind == 1:        # line noise with stalls longer than the timeout
-        return Plan(to_host=Faults(drop_p=5e-6, corrupt_p=5e-6, stall_p=2e-6, stall_s=0.7)), []
+    if kind == 1:        # line noise both ways (damaged commands too), stalls over the timeout
+        return Plan(to_host=Faults(drop_p=5e-6, corrupt_p=5e-6, stall_p=2e-6, stall_s=0.7),
+                    to_device=Faults(corrupt_p=2e-3, drop_p=1e-3)), []
     if kind == 2:        # a cut mid-transfer that heals
         return Plan(to_host=wire(), cut_after_bytes=r.randrange(40_000, 400_000),
                     heal_after_s=r.uniform(0.3, 1.2)), []
