@@ -312,3 +312,24 @@ def test_a_part_that_does_not_match_the_card_is_fetched_anew(served, truth, tmp_
     assert (tmp_path / NAME).read_bytes() == truth
     assert not (tmp_path / f"{NAME}.part").exists()
     assert fetched(capsys.readouterr().out) == (len(truth), len(truth))
+
+
+def test_a_transfer_an_earlier_client_left_running_does_not_stop_the_next_pull(
+        served, truth, tmp_path):
+    # an earlier host asked for the whole file (1 MiB, 2.4 MB of lines) and vanished
+    with serial.Serial(served.pty, timeout=0.05) as port:
+        port.write(f"get {NAME}\n".encode())
+        assert port.read(4096).startswith(b"begin ")
+    assert pull(served.pty, tmp_path) == 0
+    assert (tmp_path / NAME).read_bytes() == truth
+
+
+def test_a_late_reply_to_an_earlier_client_does_not_break_the_next_pull(
+        served, truth, tmp_path):
+    # 50 ms of latency: the answer to the `id` an earlier client sent just
+    # before it closed arrives after the next pull's sync has sent its own
+    with PtyProxy(served.pty, Plan(to_host=Faults(latency_s=0.05))) as px:
+        with serial.Serial(px.path, timeout=0.05) as port:
+            port.write(b"id\n")
+        assert pull(px.path, tmp_path) == 0
+    assert (tmp_path / NAME).read_bytes() == truth
