@@ -191,7 +191,7 @@ class SerialLink:
             if len(self._buf) > _MAX_LINE:
                 raise LinkError(f"line longer than {_MAX_LINE} bytes from the recorder")
             if time.monotonic() > deadline:
-                raise LinkError(f"no reply from the recorder within {self.timeout_s:g} s")
+                raise _Timeout(f"no reply from the recorder within {self.timeout_s:g} s")
             try:
                 chunk = self.port.read(self._read_size())
             except OSError as exc:  # e.g. the USB cable pulled out
@@ -424,6 +424,38 @@ class SerialLink:
                 self._take_stream(line)
         self.set_stream(0)
         return list(self.stream_samples)
+
+    def read_stream(self, wait_s: float) -> list[StreamSample]:
+        """The live samples that arrive within ``wait_s`` seconds, sending
+        nothing (switch the stream on first). Returns early once samples have
+        come and nothing more is waiting. Other lines (stale replies) are
+        logged and dropped."""
+        end = time.monotonic() + max(wait_s, 0.0)
+        while True:
+            try:
+                line = self._read_line(end)
+            except _NonAscii as exc:
+                log.warning("%s: %s (ignored)", self.name, exc)
+                continue
+            except _Timeout:
+                break
+            if line.startswith("s "):
+                self._take_stream(line)
+            elif line.startswith("#"):
+                self.notes.append(line)
+            elif line.strip():
+                log.debug("%s: line while streaming dropped: %r", self.name, line[:80])
+            if self.stream_samples and b"\n" not in self._buf and self._waiting() == 0:
+                break
+        out = list(self.stream_samples)
+        self.stream_samples.clear()
+        return out
+
+    def _waiting(self) -> int:
+        try:
+            return int(self.port.in_waiting)
+        except (AttributeError, OSError):
+            return 0
 
     # ---- file transfer -------------------------------------------------------
     def get(self, name: str, offset: int = 0, length: int | None = None, *,
@@ -681,6 +713,10 @@ def _open_failure(device: str, exc: BaseException) -> str:
 
 
 class _NonAscii(LinkError):
+    pass
+
+
+class _Timeout(LinkError):
     pass
 
 

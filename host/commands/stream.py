@@ -19,10 +19,8 @@ sampler; the recorder's own card does not lose them). It is written as
 FILE.part and renamed to FILE at the end, so ``host ingest`` and
 ``host.card.read_card`` read it like a card.
 
-The reader is built from the link's public calls: each poll is a ``stream``
-query (its reply also confirms the stream is still on), and the ``s`` lines
-that arrive before that reply are the samples (``SerialLink`` sets them
-aside in ``stream_samples``).
+The reader only listens (``SerialLink.read_stream``): nothing is sent to the
+recorder while the stream runs, so its protocol counters stay as they were.
 """
 
 from __future__ import annotations
@@ -46,7 +44,7 @@ NAME = "stream"
 HELP = "print the recorder's live samples (SI or raw counts), optionally into a card file"
 
 PROG = "host stream"
-_POLL_S = 0.02          # pause between two stream polls (the samples wait in the OS buffer)
+_POLL_S = 0.02          # longest wait for samples before the loop looks at the clock
 _ACC, _GYRO, _MAG = cardwrite.ACC_COLS, cardwrite.GYRO_COLS, cardwrite.MAG_COLS
 _LINE_RE = re.compile(r"^(.*)\*([0-9A-F]{2})$")
 
@@ -162,16 +160,9 @@ def parse_header(text: str) -> Scales:
 # ---------------------------------------------------------------------------- reading
 
 
-def poll_samples(link: SerialLink, every: int) -> list[StreamSample]:
-    """The samples that arrived since the last poll: one ``stream`` query, whose reply
-    must still say ``every``; the link sets the ``s`` lines before it aside."""
-    fields = link.command_fields("stream")
-    if fields.get("every") != every:
-        raise StreamError(f"the recorder's stream setting changed to "
-                          f"{fields.get('every')!r} (another client?)")
-    out = list(link.stream_samples)
-    link.stream_samples.clear()
-    return out
+def poll_samples(link: SerialLink, wait_s: float) -> list[StreamSample]:
+    """The samples that arrive within ``wait_s`` (nothing is sent to the recorder)."""
+    return link.read_stream(wait_s)
 
 
 def stream_off(link: SerialLink) -> None:
@@ -195,7 +186,8 @@ def samples(link: SerialLink, every: int, *, duration_s: float | None = None,
     heard = time.monotonic()
     told = False
     while True:
-        batch = poll_samples(link, every)
+        wait = poll_s if end is None else min(poll_s, max(0.0, end - time.monotonic()))
+        batch = poll_samples(link, wait)
         now = time.monotonic()
         if batch:
             heard, told = now, False
@@ -210,9 +202,6 @@ def samples(link: SerialLink, every: int, *, duration_s: float | None = None,
                 return
         if end is not None and time.monotonic() >= end:
             return
-        pause = poll_s if end is None else min(poll_s, max(0.0, end - time.monotonic()))
-        if pause > 0:
-            time.sleep(pause)
 
 
 # ---------------------------------------------------------------------------- output

@@ -813,3 +813,45 @@ TEST_CASE("protocol on the real recorder: command checksums; a damaged line chan
     const Card card = parse_card(disk);
     CHECK(card.sessions.size() == 2);
 }
+
+TEST_CASE("stream on the real recorder: every sample, in order, when ticks come in bursts") {
+    const std::string dir = temp_dir();
+    Options o;
+    o.out_dir = dir;
+    o.file_bytes = 1u << 20;
+    o.rate_hz = 400;
+    const RecorderConfig cfg = configFor(o);
+    Rig rig(o, cfg);
+    REQUIRE(rig.rec.begin() == Status::Ok);
+    RecorderTarget target(rig.rec, rig.card, "test");
+    StringPort port;
+    Protocol proto(target, port);
+    port.in += "stream on\n";
+    for (int k = 0; k < 4; ++k) proto.poll();
+    uint64_t t = 0;
+    // The main loop is late (a card write, a long poll): up to 6 ticks pile up
+    // in the live queue (it holds 8) before the protocol polls again.
+    std::mt19937 rng(11);
+    int ticks = 0;
+    for (int burst = 0; burst < 200; ++burst) {
+        const int n = 1 + int(rng() % 6);
+        for (int i = 0; i < n; ++i) {
+            t += rig.rec.period_us();
+            const Generated g = generateSpin(t, 3.0);
+            rig.load(g.acc_mps2, g.gyro_rad_s, g.mag_T);
+            rig.tickAt(t, RowFault::None);
+            ++ticks;
+        }
+        rig.rec.poll();
+        for (int k = 0; k < 8; ++k) proto.poll();
+    }
+    std::vector<long long> seqs;
+    std::istringstream is(port.out);
+    for (std::string l; std::getline(is, l);) {
+        if (l.rfind("s ", 0) == 0) seqs.push_back(std::atoll(l.c_str() + 2));
+    }
+    REQUIRE(seqs.size() >= size_t(ticks - 1));  // the first may precede "stream on"
+    for (size_t k = 1; k < seqs.size(); ++k) CHECK(seqs[k] == seqs[k - 1] + 1);
+    CHECK(proto.counters().stream_skipped == 0);
+    CHECK(seqs.back() == ticks - 1);
+}

@@ -92,7 +92,8 @@ public:
     virtual ProtoResult start_recording() = 0;
     virtual ProtoResult stop_recording() = 0;
     virtual ProtoResult set_rate(uint32_t hz) = 0;
-    // The most recent sample taken (for `stream`); false if none yet.
+    // The next sample for `stream`: the oldest not yet given (the last one
+    // again when none has come since); false if none yet.
     virtual bool latest_sample(ProtoSample& out) = 0;
     // `stream` switched on or off (a target may collect samples only while on).
     virtual void set_streaming(bool on) { (void)on; }

@@ -218,9 +218,12 @@ inline size_t RecorderTarget::header_line(uint8_t index, char* out, size_t cap) 
 }
 
 inline bool RecorderTarget::latest_sample(ProtoSample& out) {
+    // One sample per call, oldest first: the protocol calls this once per
+    // poll, far more often than the sampler ticks, so the stream carries
+    // every sample while the link keeps up (the live queue holds 8).
     Sample s;
     bool fresh = false;
-    while (rec_.popLive(s)) {
+    if (rec_.popLive(s)) {
         fresh = true;
         last_.seq = s.seq;
         last_.t_us = s.t_us;
