@@ -33,6 +33,7 @@ _REPLY_WORDS = frozenset({"ok", "err", "file", "begin", "data", "h"})
 _DAMAGED_COMMAND = frozenset({"garbage", "too_long", "unknown_command", "checksum"})
 # commands that change nothing on the recorder: safe to send again
 _QUERIES = frozenset({"id", "status", "list", "header", "help"})
+_MAX_RESUMES_IN_ALL = 10000  # a bound even for a link that always gets a little further
 
 
 class LinkError(RuntimeError):
@@ -117,7 +118,8 @@ class SerialLink:
         self.timeout_s = float(timeout_s)
         self.stream_samples: deque[StreamSample] = deque(maxlen=100000)
         self.notes: list[str] = []        # '#' lines (banner, comments)
-        self._buf = bytearray()
+        self._buf = bytearray()           # bytes after the last line end
+        self._lines: deque[bytes] = deque()  # complete lines not yet read
         self.name = str(getattr(port, "port", "") or "recorder")
         self.identity: dict[str, int | str] = {}
         # '*HH' after every command line, once the recorder says it checks them
@@ -180,16 +182,15 @@ class SerialLink:
     def _read_line(self, deadline: float) -> str:
         """The next complete line (without the line end). LinkError at the deadline."""
         while True:
-            nl = self._buf.find(b"\n")
-            if nl >= 0:
-                raw = bytes(self._buf[:nl])
-                del self._buf[: nl + 1]
+            if self._lines:
+                raw = self._lines.popleft()
                 try:
                     return raw.decode("ascii").rstrip("\r")
                 except UnicodeDecodeError as exc:
                     raise _NonAscii(f"non-ASCII bytes from the recorder: {raw[:60]!r}") from exc
             if len(self._buf) > _MAX_LINE:
-                raise LinkError(f"line longer than {_MAX_LINE} bytes from the recorder")
+                self._buf.clear()  # dropped, so the next line can be read
+                raise _Damaged_line(f"line longer than {_MAX_LINE} bytes from the recorder")
             if time.monotonic() > deadline:
                 raise _Timeout(f"no reply from the recorder within {self.timeout_s:g} s")
             try:
@@ -198,6 +199,10 @@ class SerialLink:
                 raise LinkError(f"the link failed: {exc}") from exc
             if chunk:
                 self._buf += chunk
+                if b"\n" in chunk:
+                    parts = self._buf.split(b"\n")
+                    self._buf = bytearray(parts.pop())
+                    self._lines.extend(parts)
 
     def _read_size(self) -> int:
         """Bytes to ask for: what is waiting (so read() returns at once), at
@@ -318,7 +323,7 @@ class SerialLink:
                 heard += 1
                 continue
             except LinkError as exc:
-                if heard or self._buf or skipped or self.notes:
+                if heard or self._buf or self._lines or skipped or self.notes:
                     last = skipped[-1] if skipped else bytes(self._buf[:60]).decode(
                         "ascii", "replace")
                     raise LinkError(
@@ -445,7 +450,7 @@ class SerialLink:
                 self.notes.append(line)
             elif line.strip():
                 log.debug("%s: line while streaming dropped: %r", self.name, line[:80])
-            if self.stream_samples and b"\n" not in self._buf and self._waiting() == 0:
+            if self.stream_samples and not self._lines and self._waiting() == 0:
                 break
         out = list(self.stream_samples)
         self.stream_samples.clear()
@@ -464,8 +469,10 @@ class SerialLink:
         """Fetch ``name`` from ``offset`` (``length`` bytes, default: to the end).
 
         Every ``data`` line's CRC-32 is checked; a damaged, missing or
-        misplaced chunk or a stalled link restarts the transfer at the last
-        good offset (at most ``max_resumes`` times, each logged). With
+        misplaced chunk, a stalled link, or a request the recorder reports
+        damaged restarts the transfer at the last good offset (each restart
+        logged); it gives up after ``max_resumes`` restarts in a row that
+        got no further. With
         ``trim_blank`` the transfer stops at the first sector-aligned 512-byte
         block that is entirely blank (NUL or 0xFF: pre-allocated space the
         recorder never reached) and trailing NUL bytes are not delivered.
@@ -477,7 +484,9 @@ class SerialLink:
         pos = offset
         end: int | None = None if length is None else offset + length
         size = -1
-        resumes = 0
+        resumes = 0          # restarts in all
+        failures = 0         # restarts since the last new verified byte
+        failed_at = -1       # where the last restart resumed
         trimmed = False
 
         def take(off: int, chunk: bytes) -> None:
@@ -513,11 +522,13 @@ class SerialLink:
                     line = self._next_reply_line(deadline)
                     deadline = time.monotonic() + self.timeout_s
                     w = line.split()
-                    if line.startswith("err aborted") or _is_stray(line):
-                        continue
+                    if w[0] == "ok" and w[1:2] != ["get"]:
+                        continue  # a stale reply (an extra ``ok id`` of an abort)
                     if w[0] == "err":
+                        if line.startswith("err aborted") or _is_stray(line):
+                            continue
                         code = w[1] if len(w) > 1 else ""
-                        if code in _DAMAGED_COMMAND and resumes < max_resumes:
+                        if code in _DAMAGED_COMMAND:
                             # our command line arrived damaged: say it again
                             raise _Damaged(f"the recorder did not understand the request "
                                            f"({line[:80]!r})")
@@ -570,14 +581,19 @@ class SerialLink:
             except _BadTotal as exc:
                 raise LinkError(str(exc)) from None
             except (_Damaged, LinkError) as exc:
-                if resumes >= max_resumes:
+                at = pos - len(sector)
+                if at > failed_at:
+                    failures = 0  # it got further than last time: a fresh count
+                failed_at = max(failed_at, at)
+                if failures >= max_resumes or resumes >= _MAX_RESUMES_IN_ALL:
                     # the verified bytes of a part-sector still go out: a caller
                     # keeping them can resume from the first byte it lacks
                     if sector:
                         sink.write(bytes(sector))
-                    raise LinkError(f"{name}: transfer failed after {resumes} resumes: "
-                                    f"{exc}") from exc
+                    raise LinkError(f"{name}: transfer failed after {failures} retries "
+                                    f"at byte {at} ({resumes} in all): {exc}") from exc
                 resumes += 1
+                failures += 1
                 log.warning("%s: %s; resuming at offset %d", name, exc, pos - len(sector))
                 self._abort_transfer()
         if sector:
@@ -608,16 +624,31 @@ class SerialLink:
         self._abort_transfer()
 
     def _abort_transfer(self) -> None:
-        """Stop a running transfer (Ctrl-C does) and drain its remains."""
-        self._write(b"\x03")
-        self._write_line("id")
+        """Stop a running transfer (Ctrl-C does) and drain its remains: every
+        line up to the ``ok id`` that follows, damaged ones included. While
+        nothing answers, Ctrl-C and ``id`` are sent again (a Ctrl-C can be
+        lost on a noisy link too); later, extra ``ok id`` lines are skipped by
+        whoever reads next."""
         deadline = time.monotonic() + self.timeout_s
+        again = min(0.5, self.timeout_s / 3)
         while True:
-            try:
-                line = self._next_reply_line(deadline)
-            except LinkError:
-                return
-            if line.startswith("ok id"):
+            self._write(b"\x03")
+            self._write_line("id")
+            ask_at = min(deadline, time.monotonic() + again)
+            while True:
+                try:
+                    line = self._next_reply_line(ask_at)
+                except (_NonAscii, _Damaged_line):
+                    continue
+                except _Timeout:
+                    break
+                if line.startswith("ok id"):
+                    return
+                # data still flowing: the Ctrl-C may have been lost; ask again
+                # if this goes on
+                if time.monotonic() >= ask_at:
+                    break
+            if time.monotonic() >= deadline:
                 return
 
 
@@ -713,6 +744,10 @@ def _open_failure(device: str, exc: BaseException) -> str:
 
 
 class _NonAscii(LinkError):
+    pass
+
+
+class _Damaged_line(LinkError):  # noqa: N801 - a kind of _NonAscii, for a too-long line
     pass
 
 

@@ -47,8 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fetch again from the start when a local copy no longer matches "
                              "the card (default: refuse and leave the local copy alone)")
     parser.add_argument("--retries", type=int, default=5, metavar="N",
-                        help="times one transfer is restarted after a damaged or missing "
-                             "chunk or a stalled link before giving up (default 5)")
+                        help="restarts of a transfer (after a damaged or missing chunk, a "
+                             "damaged request or a stalled link) in a row without getting "
+                             "further before giving up (default 5)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar on stderr (default: when stderr is a terminal)")
     parser.add_argument("--ingest", action="store_true",
@@ -242,8 +243,8 @@ def _pull_one(link: SerialLink, entry: FileEntry, out_dir: Path,
                          max_resumes=args.retries, progress=progress)
         except DeviceError as exc:
             fh.close()
-            if not have:
-                part.unlink(missing_ok=True)
+            if part.stat().st_size == 0:
+                part.unlink(missing_ok=True)  # nothing verified: nothing to keep
             print(f"{prog}: {name}: {exc.code}: {exc.message}", file=sys.stderr)
             return None
         fh.flush()

@@ -333,3 +333,35 @@ def test_a_late_reply_to_an_earlier_client_does_not_break_the_next_pull(
             port.write(b"id\n")
         assert pull(px.path, tmp_path) == 0
     assert (tmp_path / NAME).read_bytes() == truth
+
+
+def test_a_noisy_link_that_gets_further_each_time_completes_in_one_pull(served, truth,
+                                                                        tmp_path, capsys):
+    # ~25 damaged chunks over the ~530 kB of data lines: every restart gets
+    # further, so --retries (restarts in a row without progress) is never used up
+    with PtyProxy(served.pty, Plan(to_host=Faults(corrupt_p=5e-5)), seed=4) as px:
+        rc = pull(px.path, tmp_path)
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    assert (tmp_path / NAME).read_bytes() == truth
+    assert re.search(r"\d+ chunk retries", out.out)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_damaged_and_lost_commands_never_cost_verified_bytes(served, truth, tmp_path, capsys,
+                                                             seed):
+    # host->device noise: Ctrl-C, `id` and `get` lines damaged or lost; the
+    # recorder answers err checksum/garbage (it did nothing) or nothing at all
+    plan = Plan(to_device=Faults(corrupt_p=2e-3, drop_p=1e-3), to_host=Faults(corrupt_p=5e-6))
+    with PtyProxy(served.pty, plan, seed=seed) as px:
+        rc = pull(px.path, tmp_path)
+        err1 = capsys.readouterr().err
+        part = tmp_path / (NAME + ".part")
+        if rc != 0:
+            assert not (tmp_path / NAME).exists(), err1
+            if part.exists():
+                assert truth.startswith(part.read_bytes()), err1
+        px.set_plan(Plan(), drop_in_flight=True)
+        quiesce(px.path)
+        assert pull(px.path, tmp_path) == 0, err1 + capsys.readouterr().err
+    assert (tmp_path / NAME).read_bytes() == truth

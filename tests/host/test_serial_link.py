@@ -213,8 +213,19 @@ def test_get_gives_up_after_max_resumes():
             pass
 
     dev.corrupt = Always()
-    with pytest.raises(LinkError, match="after 2 resumes"):
+    with pytest.raises(LinkError, match="after 2 retries at byte 640"):
         link.get("A.TXT", max_resumes=2)
+    assert sum(c.startswith("get") for c in dev.commands) == 3
+
+
+def test_retries_are_counted_without_progress_only():
+    """A link that stalls now and then, but every time further on, gets
+    through however many stalls there are."""
+    data = random_bytes(64 * 40, 4)
+    dev, link = make_link({"A.TXT": data}, timeout_s=0.1)
+    dev.stall = set(range(64 * 2, len(data), 64 * 4))   # 10 stalls, each once
+    t = link.get("A.TXT", max_resumes=1)
+    assert t.data == data and t.resumes == 10
 
 
 def test_get_from_offset_and_length_and_into_a_file():
