@@ -1,4 +1,5 @@
-"""Argument types and argument groups shared by the flight commands (simulate, optimize).
+"""Argument types shared by the commands, and argument groups shared by the
+flight commands (simulate, optimize).
 
 Not a command itself (host.cli lists commands by name; this module is none of
 them). Every ``add_*`` function adds its options in the order given, so the
@@ -41,6 +42,21 @@ def positive(text: str) -> float:
     if v <= 0.0:
         raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
     return v
+
+
+def int_range(lo: int, hi: int, unit: str = "") -> Callable[[str], int]:
+    """argparse type: a whole number from ``lo`` to ``hi`` (``unit`` for the message)."""
+    what = f" {unit}" if unit else ""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number{what}: {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be from {lo} to {hi}{what}, got {v}")
+        return v
+    return parse
 
 
 def vector(n: int, what: str, count: str | None = None) -> Callable[[str], tuple[float, ...]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from host.commands._common import int_range
 from host.commands._control import run_on_link
 from host.commands._device import add_port_arguments
 from host.serial_link import LinkError
@@ -14,18 +15,8 @@ HELP = "read or set the sample rate (10-400 Hz; while recording a new session st
 MIN_HZ, MAX_HZ = 10, 400
 
 
-def _hz(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number of Hz: {text!r}") from None
-    if not MIN_HZ <= v <= MAX_HZ:
-        raise argparse.ArgumentTypeError(f"must be from {MIN_HZ} to {MAX_HZ} Hz, got {v}")
-    return v
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("hz", nargs="?", type=_hz, metavar="HZ",
+    parser.add_argument("hz", nargs="?", type=int_range(MIN_HZ, MAX_HZ, "Hz"), metavar="HZ",
                         help=f"new rate, {MIN_HZ}-{MAX_HZ} Hz (default: print the current rate)")
     add_port_arguments(parser)
 

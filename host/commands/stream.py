@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from host import cardwrite
 from host.card import CardError, read_card
 from host.commands import _device
+from host.commands._common import int_range
 from host.serial_link import DeviceError, LinkError, SerialLink, StreamSample
 
 NAME = "stream"
@@ -56,18 +57,6 @@ class StreamError(RuntimeError):
 # ---------------------------------------------------------------------------- arguments
 
 
-def _int_in(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be {lo}..{hi}, got {v}")
-        return v
-    return parse
-
-
 def _seconds(allow_zero: bool):
     def parse(text: str) -> float:
         try:
@@ -83,12 +72,12 @@ def _seconds(allow_zero: bool):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     _device.add_port_arguments(parser)
-    parser.add_argument("--every", type=_int_in(1, 1000), default=1, metavar="N",
+    parser.add_argument("--every", type=int_range(1, 1000), default=1, metavar="N",
                         help="stream every Nth sample of the sampler (1-1000, default 1)")
     until = parser.add_mutually_exclusive_group()
     until.add_argument("--duration", type=_seconds(False), default=None, metavar="S",
                        help="stop after S seconds (default: until Ctrl-C)")
-    until.add_argument("--count", type=_int_in(1, 10**9), default=None, metavar="N",
+    until.add_argument("--count", type=int_range(1, 10**9), default=None, metavar="N",
                        help="stop after N samples")
     parser.add_argument("-o", "--output", default=None, metavar="FILE",
                         help="also write every sample to FILE in the card format (the "

@@ -45,6 +45,22 @@ def _stream_setting(pty: str) -> int:
         return int(link.status()["stream"])
 
 
+
+def _at_poll(monkeypatch, n: int, action) -> list:
+    """Make the stream reader's n-th poll run ``action(link)`` first (to act
+    in the middle of a stream); returns the list the polls are counted in."""
+    real = stream_cmd.poll_samples
+    calls: list = []
+
+    def poll(link, wait_s):
+        calls.append(1)
+        if len(calls) == n:
+            action(link)
+        return real(link, wait_s)
+
+    monkeypatch.setattr(stream_cmd, "poll_samples", poll)
+    return calls
+
 def test_raw_stream_matches_the_recorders_card(served, tmp_path, capsys):
     out_file = tmp_path / "live.txt"
     assert main(["stream", "--port", served.pty, "--duration", "1", "--raw",
@@ -139,18 +155,12 @@ def test_printing_is_throttled_but_the_file_gets_everything(served, tmp_path, ca
 
 
 def test_ctrl_c_switches_the_stream_off(served, tmp_path, monkeypatch, capsys):
-    real = stream_cmd.poll_samples
-    calls = []
+    def ctrl_c(link):
+        # Ctrl-C right after a query went out, before its reply was read
+        link.send_raw(b"stream\n")
+        raise KeyboardInterrupt
 
-    def interrupted_poll(link, every):
-        calls.append(1)
-        if len(calls) == 10:
-            # Ctrl-C right after a poll went out, before its reply was read
-            link.send_raw(b"stream\n")
-            raise KeyboardInterrupt
-        return real(link, every)
-
-    monkeypatch.setattr(stream_cmd, "poll_samples", interrupted_poll)
+    calls = _at_poll(monkeypatch, 10, ctrl_c)
     out_file = tmp_path / "c.txt"
     assert main(["stream", "--port", served.pty, "--duration", "30", "-o", str(out_file)]) == 0
     cap = capsys.readouterr()
@@ -168,16 +178,7 @@ def test_ctrl_c_switches_the_stream_off(served, tmp_path, monkeypatch, capsys):
 
 
 def test_a_new_session_gets_its_own_header_in_the_file(served, tmp_path, monkeypatch, capsys):
-    real = stream_cmd.poll_samples
-    calls = []
-
-    def poll_and_change_rate(link, every):
-        calls.append(1)
-        if len(calls) == 10:
-            link.rate(100)          # ends session 1, starts session 2 at 100 Hz
-        return real(link, every)
-
-    monkeypatch.setattr(stream_cmd, "poll_samples", poll_and_change_rate)
+    _at_poll(monkeypatch, 10, lambda link: link.rate(100))  # session 2 at 100 Hz
     out_file = tmp_path / "two.txt"
     assert main(["stream", "--port", served.pty, "--duration", "1.2", "-o",
                  str(out_file)]) == 0
@@ -336,16 +337,7 @@ def test_a_closed_pipe_ends_quietly_and_switches_off(served, tmp_path):
 
 
 def test_a_recorder_that_goes_away_leaves_the_part_file(served, tmp_path, monkeypatch, capsys):
-    real = stream_cmd.poll_samples
-    calls = []
-
-    def poll_then_unplug(link, every):
-        calls.append(1)
-        if len(calls) == 10:
-            served.close()          # the recorder is gone (unplugged, reset)
-        return real(link, every)
-
-    monkeypatch.setattr(stream_cmd, "poll_samples", poll_then_unplug)
+    _at_poll(monkeypatch, 10, lambda link: served.close())  # unplugged, or reset
     out_file = tmp_path / "u.txt"
     assert main(["stream", "--port", served.pty, "--timeout", "0.3", "--duration", "20",
                  "-o", str(out_file)]) == 1

@@ -12,6 +12,7 @@ import time
 import zlib
 
 import pytest
+import serial
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -568,25 +569,20 @@ def test_ctrl_c_during_a_pull_keeps_the_verified_part_and_the_next_pull_resumes(
     assert f"continued from byte {len(part)}" in capsys.readouterr().out
 
 
-def test_a_port_that_fails_or_times_out_is_a_link_error():
-    import serial
-
+@pytest.mark.parametrize("method, error, words", [
+    ("write", serial.SerialTimeoutException("Write timeout"), "cannot send"),
+    ("read", serial.SerialException("device reports readiness to read but returned no data"),
+     "link failed"),
+])
+def test_a_port_that_fails_or_times_out_is_a_link_error(method, error, words):
     dev, link = make_link({})
 
-    def stuck(data):
-        raise serial.SerialTimeoutException("Write timeout")
+    def fail(*_):
+        raise error
 
-    dev.write = stuck
-    with pytest.raises(LinkError, match="cannot send"):
+    setattr(dev, method, fail)
+    with pytest.raises(LinkError, match=words):
         link.status()
-    dev2, link2 = make_link({})
-
-    def gone(n):
-        raise serial.SerialException("device reports readiness to read but returned no data")
-
-    dev2.read = gone
-    with pytest.raises(LinkError, match="link failed"):
-        link2.status()
 
 
 class CheckingDevice(FakeDevice):
