@@ -16,6 +16,7 @@ resume and counts them in its result.
 from __future__ import annotations
 
 import logging
+import re
 import time
 import zlib
 from collections import deque
@@ -33,6 +34,7 @@ _REPLY_WORDS = frozenset({"ok", "err", "file", "begin", "data", "h"})
 _DAMAGED_COMMAND = frozenset({"garbage", "too_long", "unknown_command", "checksum"})
 # commands that change nothing on the recorder: safe to send again
 _QUERIES = frozenset({"id", "status", "list", "header", "help"})
+_NAME_83 = re.compile(r"[A-Z0-9_-]{1,8}(\.[A-Z0-9_-]{1,3})?")  # the recorder's file names
 _MAX_RESUMES_IN_ALL = 10000  # a bound even for a link that always gets a little further
 
 
@@ -364,30 +366,57 @@ class SerialLink:
     def status(self) -> dict[str, int | str]:
         return self.command_fields("status")
 
+    def _query(self, text: str, parse: Callable[[list[str], str], object],
+               retries: int = 2):
+        """Send a query and ``parse`` its reply (lines, ok line); a reply that
+        does not parse (damaged on the way) is asked for again after a re-sync."""
+        for attempt in range(retries + 1):
+            lines, ok = self.command(text)
+            try:
+                return parse(lines, ok)
+            except LinkError as exc:
+                if attempt == retries:
+                    raise
+                log.warning("%s: reply to %r damaged (%s); asking again", self.name, text, exc)
+                self.sync()
+        raise AssertionError("unreachable")
+
     def list_files(self) -> list[FileEntry]:
-        lines, ok = self.command("list")
-        files = []
-        for line in lines:
-            w = line.split()
-            if len(w) != 3 or w[0] != "file" or not w[2].isdigit():
-                raise LinkError(f"unexpected line in a file list: {line!r}")
-            files.append(FileEntry(w[1], int(w[2])))
-        n = ok_fields(ok).get("files")
-        if n != len(files):
-            raise LinkError(f"file list incomplete: {len(files)} entries, recorder said {n}")
-        return files
+        def parse(lines: list[str], ok: str) -> list[FileEntry]:
+            files = []
+            for line in lines:
+                w = line.split()
+                if (len(w) != 3 or w[0] != "file" or not w[2].isdigit()
+                        or not _NAME_83.fullmatch(w[1])):
+                    raise LinkError(f"unexpected line in a file list: {line!r}")
+                files.append(FileEntry(w[1], int(w[2])))
+            n = ok_fields(ok).get("files")
+            if n != len(files):
+                raise LinkError(f"file list incomplete: {len(files)} entries, recorder "
+                                f"said {n}")
+            return files
+
+        return self._query("list", parse)
 
     def header(self) -> list[str]:
         """The card session header the recorder writes (for the session now
         recording, or the one the next ``start`` begins): the lines without
-        their newline, each ending ``*HH``, exactly as on the card."""
-        lines, _ = self.command("header")
-        out = []
-        for line in lines:
-            if not line.startswith("h #"):
-                raise LinkError(f"unexpected line in a header reply: {line[:80]!r}")
-            out.append(line[2:])
-        return out
+        their newline, each ending ``*HH``, exactly as on the card (every
+        line's checksum is checked)."""
+        def parse(lines: list[str], ok: str) -> list[str]:
+            out = []
+            for line in lines:
+                body, star, hh = line[2:].rpartition("*")
+                if (not line.startswith("h #") or not star
+                        or hh != f"{line_checksum(body):02X}"):
+                    raise LinkError(f"damaged line in a header reply: {line[:80]!r}")
+                out.append(line[2:])
+            n = ok_fields(ok).get("lines")
+            if n is not None and n != len(out):
+                raise LinkError(f"header incomplete: {len(out)} lines, recorder said {n}")
+            return out
+
+        return self._query("header", parse)
 
     def delete(self, name: str) -> None:
         self.command(f"delete {name}")

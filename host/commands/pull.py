@@ -271,8 +271,7 @@ def _pull_one(link: SerialLink, entry: FileEntry, out_dir: Path,
 
 def _still_matches(link: SerialLink, entry: FileEntry, local: Path, have: int) -> bool:
     """Whether the last bytes of a local copy are still the card's bytes there."""
-    if have > entry.size_bytes:
-        return False
+    # (the listed size is not trusted here: the get's own reply says it)
     k = min(have, OVERLAP_BYTES)
     with open(local, "rb") as fh:
         fh.seek(have - k)

@@ -697,3 +697,35 @@ def test_stray_and_stale_replies_are_not_taken_for_the_answer():
     dev.out += b'err unknown_command "frob" (type help)\n'
     with pytest.raises(DeviceError, match="unknown_command"):
         link.command("stop", retries=0)
+
+
+def test_a_damaged_file_list_or_header_is_asked_for_again(caplog):
+    header = ["#DFR,format=1,session=1,fw=0.1.0*3F", "#data*33"]
+
+    class Flaky(FakeDevice):
+        spoil = {"list": 1, "header": 1}
+
+        def _handle(self, line):
+            word = line.split()[0] if line.strip() else ""
+            if word == "header":
+                self.commands.append(line)
+                for h in header:
+                    bad = self.spoil["header"] > 0
+                    self._say("h " + (h.replace("DFR", "DFQ") if bad else h))
+                self.spoil["header"] -= 1
+                self._say(f"ok header lines={len(header)} rec=0 session=1")
+                return
+            if word == "list" and self.spoil["list"] > 0:
+                self.spoil["list"] -= 1
+                self.commands.append(line)
+                self._say("file LOG0\x7f001.TXT 512")   # a bit flipped on the way
+                self._say("ok list files=1")
+                return
+            super()._handle(line)
+
+    dev = Flaky({"LOG00001.TXT": b"x" * 512})
+    link = SerialLink(dev, timeout_s=0.3)
+    assert [f.name for f in link.list_files()] == ["LOG00001.TXT"]
+    assert link.header() == header
+    assert dev.commands.count("list") == 2 and dev.commands.count("header") == 2
+    assert "damaged" in caplog.text
