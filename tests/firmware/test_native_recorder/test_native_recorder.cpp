@@ -5,6 +5,7 @@
 #include <doctest.h>
 
 #include "../support/ref_crc32.h"
+#include "../support/ref_line_checksum.h"
 
 #include <sys/stat.h>
 #include <unistd.h>
@@ -13,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -384,50 +386,96 @@ std::string data_of(const std::string& text, int* bad_crc) {
     return data;
 }
 
+// The real recorder on a directory card, begun, with the protocol on a
+// StringPort: what every protocol case below starts from. `opts` gives all
+// but the card (`dir`, 1 MiB files).
+struct ProtoRig {
+    Options o;
+    RecorderConfig cfg;
+    Rig rig;
+    Status began;  // what rig.rec.begin() returned
+    RecorderTarget target;
+    StringPort port;
+    Protocol proto;
+    uint64_t t = 0;                    // the last tick's time
+    std::optional<double> spin_rad_s;  // set: each tick loads generateSpin(t, *spin_rad_s) first
+
+    explicit ProtoRig(const std::string& dir, Options opts = Options())
+        : o(on_card(opts, dir)),
+          cfg(configFor(o)),
+          rig(o, cfg),
+          began(rig.rec.begin()),
+          target(rig.rec, rig.card, "test"),
+          proto(target, port) {}
+
+    // One sampler tick, one period after the last.
+    void tick() {
+        t += rig.rec.period_us();
+        if (spin_rad_s) {
+            const Generated g = generateSpin(t, *spin_rad_s);
+            rig.load(g.acc_mps2, g.gyro_rad_s, g.mag_T);
+        }
+        rig.tickAt(t, RowFault::None);
+    }
+    // `ticks` ticks, each followed by one recorder poll and one protocol poll.
+    void run(int ticks) {
+        for (int i = 0; i < ticks; ++i) {
+            tick();
+            rig.rec.poll();
+            proto.poll();
+        }
+    }
+    // Protocol polls until the port's input is read and the reply has ended
+    // (at most `max_polls`).
+    void drain(int max_polls) {
+        for (int k = 0; k < max_polls && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
+    }
+    void finish() { rig.finish(t, cfg, 0); }
+
+   private:
+    static Options on_card(Options opts, const std::string& dir) {
+        opts.out_dir = dir;
+        opts.file_bytes = 1u << 20;
+        return opts;
+    }
+};
+
 }  // namespace
 
 TEST_CASE("protocol on the real recorder: garbage and transfers while recording lose nothing") {
     const std::string dir = temp_dir();
     Options o;
-    o.out_dir = dir;
-    o.file_bytes = 1u << 20;
     o.rate_hz = 100;
-    const RecorderConfig cfg = configFor(o);
-    Rig rig(o, cfg);
-    REQUIRE(rig.rec.begin() == Status::Ok);
-    RecorderTarget target(rig.rec, rig.card, "test");
-    StringPort port;
-    Protocol proto(target, port);
+    ProtoRig r(dir, o);
+    REQUIRE(r.began == Status::Ok);
 
     std::mt19937 rng(5);
     const double acc[3] = {0, 0, 9.80665}, gyro[3] = {0.1, 0.2, 30}, mag[3] = {2e-5, 0, -4e-5};
-    rig.load(acc, gyro, mag);
-    uint64_t t = 0;
+    r.rig.load(acc, gyro, mag);
     const int kTicks = 3000;  // 30 s at 100 Hz
     for (int i = 0; i < kTicks; ++i) {
-        t += 10000;
-        rig.tickAt(t, RowFault::None);
-        rig.rec.poll();
+        r.tick();
+        r.rig.rec.poll();
         // Every 100 ms something arrives on the serial line.
         if (i % 10 == 5) {
             switch ((i / 10) % 6) {
                 case 0: {
                     std::string g;
                     for (int k = 0; k < 300; ++k) g += char(rng());
-                    port.in += g + "\n";
+                    r.port.in += g + "\n";
                     break;
                 }
-                case 1: port.in += "status\n"; break;
-                case 2: port.in += "get LOG00001.TXT 0 3000\n"; break;
-                case 3: port.in += std::string(1000, 'A') + "\n"; break;
-                case 4: port.in += "rate 5\nget\ndelete LOG00001.TXT\nstart\nwhat\n"; break;
-                case 5: port.in += "list\n"; break;
+                case 1: r.port.in += "status\n"; break;
+                case 2: r.port.in += "get LOG00001.TXT 0 3000\n"; break;
+                case 3: r.port.in += std::string(1000, 'A') + "\n"; break;
+                case 4: r.port.in += "rate 5\nget\ndelete LOG00001.TXT\nstart\nwhat\n"; break;
+                case 5: r.port.in += "list\n"; break;
             }
         }
-        for (int k = 0; k < 8; ++k) proto.poll();
+        for (int k = 0; k < 8; ++k) r.proto.poll();
     }
     // The recorder kept sampling through all of it.
-    const RecorderStatus st = rig.rec.status();
+    const RecorderStatus st = r.rig.rec.status();
     CHECK(st.recording);
     CHECK(st.seq == uint32_t(kTicks));
     CHECK(st.health.samples_queued == uint32_t(kTicks));
@@ -435,23 +483,23 @@ TEST_CASE("protocol on the real recorder: garbage and transfers while recording 
     CHECK(st.health.lost_card == 0);
     CHECK(st.health.lost_sensor == 0);
     CHECK(st.rate_hz == 100);
-    CHECK(proto.counters().garbage + proto.counters().too_long >= 90);
-    CHECK(port.out.find("err busy in use by the recorder: \"LOG00001.TXT\"") != std::string::npos);
-    CHECK(port.out.find("err state already recording") != std::string::npos);
-    CHECK(port.out.find("err bad_argument rate must be an integer from 10 to 400 Hz") != std::string::npos);
+    CHECK(r.proto.counters().garbage + r.proto.counters().too_long >= 90);
+    CHECK(r.port.out.find("err busy in use by the recorder: \"LOG00001.TXT\"") != std::string::npos);
+    CHECK(r.port.out.find("err state already recording") != std::string::npos);
+    CHECK(r.port.out.find("err bad_argument rate must be an integer from 10 to 400 Hz") != std::string::npos);
 
     // Now pull the file through the protocol, in two parts (resume).
-    rig.finish(t, cfg, 0);
+    r.finish();
     const std::string disk = read_file(dir + "/LOG00001.TXT");
-    port.out.clear();
-    port.in += "get LOG00001.TXT 0 100000\n";
-    for (int k = 0; k < 5000 && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
-    const std::string first_out = port.out;
-    port.out.clear();
-    port.in += "get LOG00001.TXT 100000 50000\n";
-    for (int k = 0; k < 5000 && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
+    r.port.out.clear();
+    r.port.in += "get LOG00001.TXT 0 100000\n";
+    r.drain(5000);
+    const std::string first_out = r.port.out;
+    r.port.out.clear();
+    r.port.in += "get LOG00001.TXT 100000 50000\n";
+    r.drain(5000);
     int bad = 0;
-    const std::string a = data_of(first_out, &bad), b = data_of(port.out, &bad);
+    const std::string a = data_of(first_out, &bad), b = data_of(r.port.out, &bad);
     CHECK(bad == 0);
     CHECK(a.size() == 100000);
     CHECK(b.size() == 50000);
@@ -467,43 +515,26 @@ TEST_CASE("protocol on the real recorder: garbage and transfers while recording 
 
 TEST_CASE("protocol on the real recorder: stop, rate and start make new sessions; stream") {
     const std::string dir = temp_dir();
-    Options o;
-    o.out_dir = dir;
-    o.file_bytes = 1u << 20;
-    const RecorderConfig cfg = configFor(o);
-    Rig rig(o, cfg);
-    REQUIRE(rig.rec.begin() == Status::Ok);
-    RecorderTarget target(rig.rec, rig.card, "test");
-    StringPort port;
-    Protocol proto(target, port);
-    uint64_t t = 0;
-    auto run = [&](int ticks) {
-        for (int i = 0; i < ticks; ++i) {
-            t += rig.rec.period_us();
-            const Generated g = generateSpin(t, 2.0);
-            rig.load(g.acc_mps2, g.gyro_rad_s, g.mag_T);
-            rig.tickAt(t, RowFault::None);
-            rig.rec.poll();
-            proto.poll();
-        }
-    };
-    run(40);
-    port.in += "stop\n";
-    run(20);
-    port.in += "rate 100\nstart\n";
-    run(50);
-    port.in += "rate 200\n";
-    run(50);
-    port.in += "stream on\n";
-    run(10);
-    port.in += "stream off\n";
-    run(5);
-    rig.finish(t, cfg, 0);
-    CHECK(port.out.find("ok stop session=1") != std::string::npos);
-    CHECK(port.out.find("ok rate hz=100 rec=0") != std::string::npos);  // set while stopped
-    CHECK(port.out.find("ok start") != std::string::npos);
+    ProtoRig r(dir);
+    REQUIRE(r.began == Status::Ok);
+    r.spin_rad_s = 2.0;
+    r.run(40);
+    r.port.in += "stop\n";
+    r.run(20);
+    r.port.in += "rate 100\nstart\n";
+    r.run(50);
+    r.port.in += "rate 200\n";
+    r.run(50);
+    r.port.in += "stream on\n";
+    r.run(10);
+    r.port.in += "stream off\n";
+    r.run(5);
+    r.finish();
+    CHECK(r.port.out.find("ok stop session=1") != std::string::npos);
+    CHECK(r.port.out.find("ok rate hz=100 rec=0") != std::string::npos);  // set while stopped
+    CHECK(r.port.out.find("ok start") != std::string::npos);
     size_t stream_lines = 0;
-    for (size_t p = port.out.find("\ns "); p != std::string::npos; p = port.out.find("\ns ", p + 1)) {
+    for (size_t p = r.port.out.find("\ns "); p != std::string::npos; p = r.port.out.find("\ns ", p + 1)) {
         ++stream_lines;
     }
     CHECK(stream_lines >= 5);
@@ -540,12 +571,12 @@ std::vector<std::vector<std::string>> card_headers(const std::string& bytes) {
 
 // Sends `header`, polls until its reply has ended; returns the h payloads and
 // the final line.
-std::vector<std::string> ask_header(StringPort& port, Protocol& proto, std::string* final_line) {
-    port.out.clear();
-    port.in += "header\n";
-    for (int k = 0; k < 1000 && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
+std::vector<std::string> ask_header(ProtoRig& r, std::string* final_line) {
+    r.port.out.clear();
+    r.port.in += "header\n";
+    r.drain(1000);
     std::vector<std::string> lines;
-    std::istringstream is(port.out);
+    std::istringstream is(r.port.out);
     for (std::string l; std::getline(is, l);) {
         if (l.rfind("h ", 0) == 0) {
             lines.push_back(l.substr(2));
@@ -554,16 +585,6 @@ std::vector<std::string> ask_header(StringPort& port, Protocol& proto, std::stri
         }
     }
     return lines;
-}
-
-bool checksum_ok(const std::string& line) {
-    const size_t star = line.rfind('*');
-    if (star == std::string::npos || star + 3 != line.size()) return false;
-    unsigned x = 0;
-    for (size_t k = 0; k < star; ++k) x ^= static_cast<unsigned char>(line[k]);
-    char hh[3];
-    std::snprintf(hh, sizeof(hh), "%02X", x);
-    return line.compare(star + 1, 2, hh) == 0;
 }
 
 struct HeaderCase {
@@ -589,54 +610,37 @@ TEST_CASE("protocol header on the real recorder: the lines the card gets, before
             const char* argv[] = {"nr", "--serve", "--mount", hc.mount};
             REQUIRE(parseOptions(4, const_cast<char**>(argv), o, err) == 0);
         }
-        o.out_dir = dir;
-        o.file_bytes = 1u << 20;
         o.no_start = true;
         o.gyro_id = hc.gyro_id;
         o.no_mag = hc.no_mag;
-        const RecorderConfig cfg = configFor(o);
-        Rig rig(o, cfg);
-        rig.rec.begin();
-        RecorderTarget target(rig.rec, rig.card, "test");
-        StringPort port;
-        Protocol proto(target, port);
-        uint64_t t = 0;
-        auto run = [&](int ticks) {
-            for (int i = 0; i < ticks; ++i) {
-                t += rig.rec.period_us();
-                const Generated g = generateSpin(t, 2.0);
-                rig.load(g.acc_mps2, g.gyro_rad_s, g.mag_T);
-                rig.tickAt(t, RowFault::None);
-                rig.rec.poll();
-                proto.poll();
-            }
-        };
+        ProtoRig r(dir, o);
+        r.spin_rad_s = 2.0;
         std::string fin;
         // Each session's header asked for before it starts and while it runs.
         std::vector<std::vector<std::string>> before, during;
         std::vector<std::string> before_fin, during_fin;
-        run(5);
-        before.push_back(ask_header(port, proto, &fin));  // session 1 at 40 Hz
+        r.run(5);
+        before.push_back(ask_header(r, &fin));  // session 1 at 40 Hz
         before_fin.push_back(fin);
-        port.in += "start\n";
-        run(20);
-        during.push_back(ask_header(port, proto, &fin));
+        r.port.in += "start\n";
+        r.run(20);
+        during.push_back(ask_header(r, &fin));
         during_fin.push_back(fin);
-        port.in += "rate 100\n";  // while recording: session 2 at once
-        run(30);
-        during.push_back(ask_header(port, proto, &fin));
+        r.port.in += "rate 100\n";  // while recording: session 2 at once
+        r.run(30);
+        during.push_back(ask_header(r, &fin));
         during_fin.push_back(fin);
-        port.in += "stop\n";
-        run(10);
-        port.in += "rate 200\n";  // stopped: the next session's ODRs follow
-        run(5);
-        before.push_back(ask_header(port, proto, &fin));  // session 3 at 200 Hz
+        r.port.in += "stop\n";
+        r.run(10);
+        r.port.in += "rate 200\n";  // stopped: the next session's ODRs follow
+        r.run(5);
+        before.push_back(ask_header(r, &fin));  // session 3 at 200 Hz
         before_fin.push_back(fin);
-        port.in += "start\n";
-        run(40);
-        during.push_back(ask_header(port, proto, &fin));
+        r.port.in += "start\n";
+        r.run(40);
+        during.push_back(ask_header(r, &fin));
         during_fin.push_back(fin);
-        rig.finish(t, cfg, 0);
+        r.finish();
 
         const std::string bytes = read_file(dir + "/LOG00001.TXT");
         const auto card = card_headers(bytes);
@@ -646,7 +650,7 @@ TEST_CASE("protocol header on the real recorder: the lines the card gets, before
             CHECK(during[s] == card[s]);
             const std::string sn = std::to_string(s + 1);
             CHECK(during_fin[s] == "ok header lines=" + std::to_string(card[s].size()) + " rec=1 session=" + sn);
-            for (const auto& l : during[s]) CHECK(checksum_ok(l));
+            for (const auto& l : during[s]) CHECK(ref_line_checksum_ok(l));
         }
         CHECK(before[0] == card[0]);
         CHECK(before[1] == card[2]);
@@ -685,32 +689,23 @@ TEST_CASE("protocol header on the real recorder: the lines the card gets, before
 
 TEST_CASE("protocol header on the real recorder: aborted by Ctrl-C mid-reply, then whole again") {
     const std::string dir = temp_dir();
-    Options o;
-    o.out_dir = dir;
-    o.file_bytes = 1u << 20;
-    const RecorderConfig cfg = configFor(o);
-    Rig rig(o, cfg);
-    REQUIRE(rig.rec.begin() == Status::Ok);
-    RecorderTarget target(rig.rec, rig.card, "test");
-    StringPort port;
-    Protocol proto(target, port);
-    uint64_t t = 0;
+    ProtoRig r(dir);
+    REQUIRE(r.began == Status::Ok);
     for (int i = 0; i < 10; ++i) {
-        t += rig.rec.period_us();
-        rig.tickAt(t, RowFault::None);
-        rig.rec.poll();
+        r.tick();
+        r.rig.rec.poll();
     }
-    port.in += "header\n";
-    for (int k = 0; k < 4; ++k) proto.poll();  // the command and a few lines
-    port.in += "\x03status\n";
-    for (int k = 0; k < 20; ++k) proto.poll();
-    CHECK(port.out.find("\nerr aborted header session=1 after ") != std::string::npos);
-    CHECK(port.out.find("\nok status rec=1 session=1 ") != std::string::npos);
-    CHECK(port.out.find("ok header") == std::string::npos);
+    r.port.in += "header\n";
+    for (int k = 0; k < 4; ++k) r.proto.poll();  // the command and a few lines
+    r.port.in += "\x03status\n";
+    for (int k = 0; k < 20; ++k) r.proto.poll();
+    CHECK(r.port.out.find("\nerr aborted header session=1 after ") != std::string::npos);
+    CHECK(r.port.out.find("\nok status rec=1 session=1 ") != std::string::npos);
+    CHECK(r.port.out.find("ok header") == std::string::npos);
     std::string fin;
-    const auto lines = ask_header(port, proto, &fin);
+    const auto lines = ask_header(r, &fin);
     CHECK(fin == "ok header lines=11 rec=1 session=1");
-    rig.finish(t, cfg, 0);
+    r.finish();
     const auto card = card_headers(read_file(dir + "/LOG00001.TXT"));
     REQUIRE(card.size() == 1);
     CHECK(lines == card[0]);
@@ -742,74 +737,58 @@ TEST_CASE("protocol on the real recorder: command checksums; a damaged line chan
         std::fputs("an old file\n", f);
         std::fclose(f);
     }
-    Options o;
-    o.out_dir = dir;
-    o.file_bytes = 1u << 20;
-    const RecorderConfig cfg = configFor(o);
-    Rig rig(o, cfg);
-    REQUIRE(rig.rec.begin() == Status::Ok);
-    RecorderTarget target(rig.rec, rig.card, "test");
-    StringPort port;
-    Protocol proto(target, port);
-    uint64_t t = 0;
-    auto run = [&](int ticks) {
-        for (int i = 0; i < ticks; ++i) {
-            t += rig.rec.period_us();
-            rig.tickAt(t, RowFault::None);
-            rig.rec.poll();
-            proto.poll();
-        }
-    };
-    run(20);
-    port.in += "id\n";
-    run(2);
-    CHECK(port.out.rfind("ok id device=dfr fw=", 0) == 0);
-    CHECK(port.out.find(" build=test cmd_checksum=1\n") != std::string::npos);
+    ProtoRig r(dir);
+    REQUIRE(r.began == Status::Ok);
+    r.run(20);
+    r.port.in += "id\n";
+    r.run(2);
+    CHECK(r.port.out.rfind("ok id device=dfr fw=", 0) == 0);
+    CHECK(r.port.out.find(" build=test cmd_checksum=1\n") != std::string::npos);
 
     // Wrong checksums: refused, nothing happens.
-    port.out.clear();
-    port.in += with_sum("delete OLD.TXT", 0x04) + with_sum("stop", 0x20) + with_sum("rate 100", 0x01);
-    run(5);
+    r.port.out.clear();
+    r.port.in += with_sum("delete OLD.TXT", 0x04) + with_sum("stop", 0x20) + with_sum("rate 100", 0x01);
+    r.run(5);
     CHECK(exists(dir + "/OLD.TXT"));
-    CHECK(rig.rec.status().recording);
-    CHECK(rig.rec.status().rate_hz == 40);
+    CHECK(r.rig.rec.status().recording);
+    CHECK(r.rig.rec.status().rate_hz == 40);
     size_t refused = 0;
-    for (size_t p = port.out.find("err checksum line "); p != std::string::npos;
-         p = port.out.find("err checksum line ", p + 1)) {
+    for (size_t p = r.port.out.find("err checksum line "); p != std::string::npos;
+         p = r.port.out.find("err checksum line ", p + 1)) {
         ++refused;
     }
     CHECK(refused == 3);
 
     // Right ones: done.
-    port.out.clear();
-    port.in += with_sum("stop");
-    run(3);
-    CHECK_FALSE(rig.rec.status().recording);
-    port.in += with_sum("start", 0x80);
-    run(3);
-    CHECK_FALSE(rig.rec.status().recording);
-    port.in += with_sum("delete old.txt");
-    run(3);
+    r.port.out.clear();
+    r.port.in += with_sum("stop");
+    r.run(3);
+    CHECK_FALSE(r.rig.rec.status().recording);
+    r.port.in += with_sum("start", 0x80);
+    r.run(3);
+    CHECK_FALSE(r.rig.rec.status().recording);
+    r.port.in += with_sum("delete old.txt");
+    r.run(3);
     CHECK_FALSE(exists(dir + "/OLD.TXT"));
-    port.in += with_sum("start");
-    run(30);
-    CHECK(rig.rec.status().recording);
-    CHECK(port.out.find("ok stop session=1") != std::string::npos);
-    CHECK(port.out.find("ok delete name=OLD.TXT") != std::string::npos);
-    CHECK(port.out.find("ok start") != std::string::npos);
-    CHECK(proto.counters().checksum == 4);
-    CHECK(proto.counters().checked == 3);
+    r.port.in += with_sum("start");
+    r.run(30);
+    CHECK(r.rig.rec.status().recording);
+    CHECK(r.port.out.find("ok stop session=1") != std::string::npos);
+    CHECK(r.port.out.find("ok delete name=OLD.TXT") != std::string::npos);
+    CHECK(r.port.out.find("ok start") != std::string::npos);
+    CHECK(r.proto.counters().checksum == 4);
+    CHECK(r.proto.counters().checked == 3);
 
     // A suffixed transfer gives the card's bytes.
-    rig.finish(t, cfg, 0);
+    r.finish();
     const std::string disk = read_file(dir + "/LOG00001.TXT");
-    port.out.clear();
-    port.in += with_sum("get LOG00001.TXT 0 4000");
-    for (int k = 0; k < 1000 && (port.pos < port.in.size() || !proto.idle()); ++k) proto.poll();
+    r.port.out.clear();
+    r.port.in += with_sum("get LOG00001.TXT 0 4000");
+    r.drain(1000);
     int bad = 0;
-    CHECK(data_of(port.out, &bad) == disk.substr(0, 4000));
+    CHECK(data_of(r.port.out, &bad) == disk.substr(0, 4000));
     CHECK(bad == 0);
-    CHECK(port.out.find("ok get name=LOG00001.TXT offset=0 length=4000 crc=") != std::string::npos);
+    CHECK(r.port.out.find("ok get name=LOG00001.TXT offset=0 length=4000 crc=") != std::string::npos);
     const Card card = parse_card(disk);
     CHECK(card.sessions.size() == 2);
 }
@@ -817,18 +796,12 @@ TEST_CASE("protocol on the real recorder: command checksums; a damaged line chan
 TEST_CASE("stream on the real recorder: every sample, in order, when ticks come in bursts") {
     const std::string dir = temp_dir();
     Options o;
-    o.out_dir = dir;
-    o.file_bytes = 1u << 20;
     o.rate_hz = 400;
-    const RecorderConfig cfg = configFor(o);
-    Rig rig(o, cfg);
-    REQUIRE(rig.rec.begin() == Status::Ok);
-    RecorderTarget target(rig.rec, rig.card, "test");
-    StringPort port;
-    Protocol proto(target, port);
-    port.in += "stream on\n";
-    for (int k = 0; k < 4; ++k) proto.poll();
-    uint64_t t = 0;
+    ProtoRig r(dir, o);
+    REQUIRE(r.began == Status::Ok);
+    r.spin_rad_s = 3.0;
+    r.port.in += "stream on\n";
+    for (int k = 0; k < 4; ++k) r.proto.poll();
     // The main loop is late (a card write, a long poll): up to 6 ticks pile up
     // in the live queue (it holds 8) before the protocol polls again.
     std::mt19937 rng(11);
@@ -836,22 +809,19 @@ TEST_CASE("stream on the real recorder: every sample, in order, when ticks come 
     for (int burst = 0; burst < 200; ++burst) {
         const int n = 1 + int(rng() % 6);
         for (int i = 0; i < n; ++i) {
-            t += rig.rec.period_us();
-            const Generated g = generateSpin(t, 3.0);
-            rig.load(g.acc_mps2, g.gyro_rad_s, g.mag_T);
-            rig.tickAt(t, RowFault::None);
+            r.tick();
             ++ticks;
         }
-        rig.rec.poll();
-        for (int k = 0; k < 8; ++k) proto.poll();
+        r.rig.rec.poll();
+        for (int k = 0; k < 8; ++k) r.proto.poll();
     }
     std::vector<long long> seqs;
-    std::istringstream is(port.out);
+    std::istringstream is(r.port.out);
     for (std::string l; std::getline(is, l);) {
         if (l.rfind("s ", 0) == 0) seqs.push_back(std::atoll(l.c_str() + 2));
     }
     REQUIRE(seqs.size() >= size_t(ticks - 1));  // the first may precede "stream on"
     for (size_t k = 1; k < seqs.size(); ++k) CHECK(seqs[k] == seqs[k - 1] + 1);
-    CHECK(proto.counters().stream_skipped == 0);
+    CHECK(r.proto.counters().stream_skipped == 0);
     CHECK(seqs.back() == ticks - 1);
 }

@@ -4,6 +4,7 @@
 #include <doctest.h>
 
 #include "../support/ref_crc32.h"
+#include "../support/ref_line_checksum.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -491,18 +492,6 @@ TEST_CASE("name and number helpers") {
 
 namespace {
 
-// A card line's checksum, recomputed here: the XOR of the body bytes before
-// the last '*', as two upper-case hex digits after it.
-bool card_checksum_ok(const std::string& line) {
-    const size_t star = line.rfind('*');
-    if (star == std::string::npos || star + 3 != line.size()) return false;
-    unsigned x = 0;
-    for (size_t k = 0; k < star; ++k) x ^= static_cast<unsigned char>(line[k]);
-    char hh[3];
-    std::snprintf(hh, sizeof(hh), "%02X", x);
-    return line.compare(star + 1, 2, hh) == 0;
-}
-
 // The `h` payloads of a header reply, and its final line.
 struct HeaderReply {
     std::vector<std::string> lines;
@@ -552,7 +541,7 @@ TEST_CASE("header: one h line per card header line, checksums valid, then ok; fo
     CHECK(starts(h.lines[10], "#data*"));
     size_t longest = 0;
     for (const auto& l : h.lines) {
-        CHECK(card_checksum_ok(l));
+        CHECK(ref_line_checksum_ok(l));
         longest = std::max(longest, l.size());
     }
     // The `#scale` line is the longest; with `h ` and '\n' it fits a reply line.
@@ -568,7 +557,7 @@ TEST_CASE("header: one h line per card header line, checksums valid, then ok; fo
     CHECK(h.lines == card_header(r.target.header_info()));
     REQUIRE(h.lines.size() == 11);
     CHECK(h.lines[4].substr(0, h.lines[4].find('*')) == "#rate,nominal_hz=100");
-    CHECK(card_checksum_ok(h.lines[4]));
+    CHECK(ref_line_checksum_ok(h.lines[4]));
     CHECK(starts(h.lines[0], "#DFR,format=1,session=2,"));
     CHECK(out.back() == "ok header lines=11 rec=1 session=2");
 
