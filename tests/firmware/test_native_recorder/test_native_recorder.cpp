@@ -615,31 +615,30 @@ TEST_CASE("protocol header on the real recorder: the lines the card gets, before
         o.no_mag = hc.no_mag;
         ProtoRig r(dir, o);
         r.spin_rad_s = 2.0;
-        std::string fin;
         // Each session's header asked for before it starts and while it runs.
         std::vector<std::vector<std::string>> before, during;
         std::vector<std::string> before_fin, during_fin;
+        auto ask = [&r](std::vector<std::vector<std::string>>& lines, std::vector<std::string>& fins) {
+            std::string fin;
+            lines.push_back(ask_header(r, &fin));
+            fins.push_back(fin);
+        };
         r.run(5);
-        before.push_back(ask_header(r, &fin));  // session 1 at 40 Hz
-        before_fin.push_back(fin);
+        ask(before, before_fin);  // session 1 at 40 Hz
         r.port.in += "start\n";
         r.run(20);
-        during.push_back(ask_header(r, &fin));
-        during_fin.push_back(fin);
+        ask(during, during_fin);
         r.port.in += "rate 100\n";  // while recording: session 2 at once
         r.run(30);
-        during.push_back(ask_header(r, &fin));
-        during_fin.push_back(fin);
+        ask(during, during_fin);
         r.port.in += "stop\n";
         r.run(10);
         r.port.in += "rate 200\n";  // stopped: the next session's ODRs follow
         r.run(5);
-        before.push_back(ask_header(r, &fin));  // session 3 at 200 Hz
-        before_fin.push_back(fin);
+        ask(before, before_fin);  // session 3 at 200 Hz
         r.port.in += "start\n";
         r.run(40);
-        during.push_back(ask_header(r, &fin));
-        during_fin.push_back(fin);
+        ask(during, during_fin);
         r.finish();
 
         const std::string bytes = read_file(dir + "/LOG00001.TXT");
