@@ -11,6 +11,7 @@ import sys
 
 import numpy as np
 
+from host.commands._common import finite, positive
 from host.ingest import (
     IngestError,
     IngestOptions,
@@ -30,30 +31,8 @@ PROGRESS_BYTES = 5 << 20
 MODELS = ("seed2d", "seed3d", "rigid")
 
 
-def _positive(kind):
-    def conv(s: str) -> float:
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{kind}: not a number: {s!r}") from None
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{kind}: must be a positive number, got {s!r}")
-        return v
-    return conv
-
-
-def _finite(s: str) -> float:
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {s!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {s!r}")
-    return v
-
-
 def _ratio(s: str) -> float:
-    v = _finite(s)
+    v = finite(s)
     if not 1.0 < v <= 3.0:
         raise argparse.ArgumentTypeError(f"inertia ratio I3/I1 must be in (1, 3], got {s!r}")
     return v
@@ -78,7 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="CSV preset (e.g. flatball); implies --csv")
     p.add_argument("--csv-option", metavar="KEY=VALUE", type=_keyval, action="append",
                    default=[], help="CSV import option (repeatable), passed to host.csvimport")
-    p.add_argument("--rate", metavar="HZ", type=_positive("--rate"),
+    p.add_argument("--rate", metavar="HZ", type=positive,
                    help="sample rate of a CSV without a time column")
     p.add_argument("--mount", metavar="X,Y,Z",
                    help="sensor axes along the disc's x, y, z, e.g. +x,-y,-z (overrides #mount)")
@@ -90,15 +69,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inertia-ratio-sigma", metavar="S", type=float,
                    default=DEFAULT_INERTIA_RATIO_SIGMA,
                    help=f"1-sigma uncertainty of R (default {DEFAULT_INERTIA_RATIO_SIGMA})")
-    p.add_argument("--threshold-dps", metavar="X", type=_positive("--threshold-dps"),
+    p.add_argument("--threshold-dps", metavar="X", type=positive,
                    help="|gz| threshold (deg/s) for flights that do not saturate the gyro")
     g = p.add_argument_group("simulation of each flight with its measured spin")
-    g.add_argument("--speed", metavar="M_S", type=_positive("--speed"), help="release speed, m/s")
-    g.add_argument("--launch-angle", metavar="DEG", type=_finite,
+    g.add_argument("--speed", metavar="M_S", type=positive, help="release speed, m/s")
+    g.add_argument("--launch-angle", metavar="DEG", type=finite,
                    help="velocity above horizontal, degrees")
-    g.add_argument("--pitch", metavar="DEG", type=_finite,
+    g.add_argument("--pitch", metavar="DEG", type=finite,
                    help="disc inclination above horizontal, degrees")
-    g.add_argument("--roll", metavar="DEG", type=_finite, help="right edge down +, degrees")
+    g.add_argument("--roll", metavar="DEG", type=finite, help="right edge down +, degrees")
     g.add_argument("--model", choices=MODELS, help="simulation model (default rigid)")
     p.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
 
