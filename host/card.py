@@ -241,10 +241,7 @@ def _line_ok(body_and_tail: bytes) -> tuple[bool, str]:
     hh = body_and_tail[-2:]
     if not all(c in b"0123456789ABCDEF" for c in hh):
         return False, f"bad checksum digits {hh!r}"
-    body = body_and_tail[:-3]
-    x = 0
-    for c in body:
-        x ^= c
+    x = cw.checksum(body_and_tail[:-3])
     if x != int(hh, 16):
         return False, f"checksum mismatch (line says {hh.decode()}, computed {x:02X})"
     return True, ""

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from host.linesum import line_checksum
+
 FORMAT_VERSION = 1
 G0_MPS2 = 9.80665
 GAUSS_T = 1e-4
@@ -121,10 +123,7 @@ DEFAULT_MOUNT = {"x": "+x", "y": "+y", "z": "+z"}
 
 def checksum(body: str | bytes) -> int:
     """XOR of all bytes of a line body (the part before ``*``)."""
-    data = body.encode("ascii") if isinstance(body, str) else bytes(body)
-    if not data:
-        return 0
-    return int(np.bitwise_xor.reduce(np.frombuffer(data, dtype=np.uint8)))
+    return line_checksum(body)
 
 
 def frame(body: str) -> str:

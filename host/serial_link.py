@@ -24,6 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import BinaryIO
 
+from host.linesum import line_checksum
+
 log = logging.getLogger(__name__)
 
 PROTOCOL_VERSION = 1
@@ -93,14 +95,6 @@ def parse_kv(words: list[str]) -> dict[str, int | str]:
         k, v = w.split("=", 1)
         out[k] = int(v) if v.isdigit() else v
     return out
-
-
-def line_checksum(text: str) -> int:
-    """XOR of the line's bytes: the ``*HH`` of card lines and of command lines."""
-    x = 0
-    for b in text.encode("ascii"):
-        x ^= b
-    return x
 
 
 def ok_fields(ok_line: str) -> dict[str, int | str]:
@@ -192,7 +186,7 @@ class SerialLink:
                     raise _NonAscii(f"non-ASCII bytes from the recorder: {raw[:60]!r}") from exc
             if len(self._buf) > _MAX_LINE:
                 self._buf.clear()  # dropped, so the next line can be read
-                raise _Damaged_line(f"line longer than {_MAX_LINE} bytes from the recorder")
+                raise _LongLine(f"line longer than {_MAX_LINE} bytes from the recorder")
             if time.monotonic() > deadline:
                 raise _Timeout(f"no reply from the recorder within {self.timeout_s:g} s")
             try:
@@ -210,11 +204,8 @@ class SerialLink:
         """Bytes to ask for: what is waiting (so read() returns at once), at
         least one (then read() waits for the next byte, up to the port's
         timeout). Ports without ``in_waiting`` are read in 4 KB blocks."""
-        try:
-            waiting = self.port.in_waiting
-        except (AttributeError, OSError):
-            return 4096
-        return min(max(int(waiting), 1), 65536)
+        waiting = self._waiting()
+        return 4096 if waiting is None else min(max(waiting, 1), 65536)
 
     def _next_reply_line(self, deadline: float) -> str:
         """The next line that belongs to a reply (stream and note lines set aside)."""
@@ -449,15 +440,13 @@ class SerialLink:
         self.stream_samples.clear()
         self.set_stream(every)
         end = time.monotonic() + duration_s
-        while time.monotonic() < end:
-            try:
-                line = self._read_line(min(end, time.monotonic() + 0.2))
-            except LinkError:
-                continue
-            if line.startswith("s "):
-                self._take_stream(line)
+        got: list[StreamSample] = []
+        while (left := end - time.monotonic()) > 0:
+            got += self.read_stream(min(left, 0.2))
         self.set_stream(0)
-        return list(self.stream_samples)
+        got += self.stream_samples  # those that came before the 'ok stream' reply
+        self.stream_samples.clear()
+        return got
 
     def read_stream(self, wait_s: float) -> list[StreamSample]:
         """The live samples that arrive within ``wait_s`` seconds, sending
@@ -479,17 +468,18 @@ class SerialLink:
                 self.notes.append(line)
             elif line.strip():
                 log.debug("%s: line while streaming dropped: %r", self.name, line[:80])
-            if self.stream_samples and not self._lines and self._waiting() == 0:
+            if self.stream_samples and not self._lines and not self._waiting():
                 break
         out = list(self.stream_samples)
         self.stream_samples.clear()
         return out
 
-    def _waiting(self) -> int:
+    def _waiting(self) -> int | None:
+        """Bytes waiting in the port, or None for a port that cannot say."""
         try:
             return int(self.port.in_waiting)
         except (AttributeError, OSError):
-            return 0
+            return None
 
     # ---- file transfer -------------------------------------------------------
     def get(self, name: str, offset: int = 0, length: int | None = None, *,
@@ -667,7 +657,7 @@ class SerialLink:
             while True:
                 try:
                     line = self._next_reply_line(ask_at)
-                except (_NonAscii, _Damaged_line):
+                except (_NonAscii, _LongLine):
                     continue
                 except _Timeout:
                     break
@@ -776,7 +766,7 @@ class _NonAscii(LinkError):
     pass
 
 
-class _Damaged_line(LinkError):  # noqa: N801 - a kind of _NonAscii, for a too-long line
+class _LongLine(LinkError):  # a line past _MAX_LINE: dropped, like a non-ASCII one
     pass
 
 

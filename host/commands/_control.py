@@ -29,6 +29,20 @@ def refusal(exc: DeviceError) -> str:
     return f"{exc.code}: {exc.message}" + (f" ({hint})" if hint else "")
 
 
+def delete_files(link: SerialLink, names: list[str], prog: str) -> bool:
+    """Delete ``names`` on the card, one line each on stdout (done) or stderr
+    (refused, with the hint); True if every one went."""
+    ok = True
+    for name in names:
+        try:
+            link.delete(name)
+            print(f"deleted {name.upper()}")
+        except DeviceError as exc:
+            print(f"{prog}: {name}: {refusal(exc)}", file=sys.stderr)
+            ok = False
+    return ok
+
+
 def run_on_link(args: argparse.Namespace, prog: str,
                 action: Callable[[SerialLink], list[str]]) -> int:
     """Connect, run ``action`` (which returns the lines to print), report errors."""

@@ -20,6 +20,7 @@ import sys
 import time
 from pathlib import Path
 
+from host.commands._control import delete_files
 from host.commands._device import add_port_arguments, connect
 from host.serial_link import DeviceError, FileEntry, LinkError, SerialLink
 
@@ -180,13 +181,8 @@ def _run(link: SerialLink, args: argparse.Namespace, prog: str) -> int:
             rc = 1
         else:
             done.append(dest)
-    for name in args.delete:
-        try:
-            link.delete(name)
-            print(f"deleted {name.upper()}")
-        except DeviceError as exc:
-            print(f"{prog}: delete {name}: {exc.code}: {exc.message}", file=sys.stderr)
-            rc = 1
+    if not delete_files(link, args.delete, prog):
+        rc = 1
     if args.ingest:
         rc = max(rc, _ingest(done, args.ingest_option))
     return rc

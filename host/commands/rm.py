@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from host.commands._control import refusal, run_on_link
+from host.commands._control import delete_files, run_on_link
 from host.commands._device import add_port_arguments
-from host.serial_link import DeviceError
 
 NAME = "rm"
 HELP = "delete files on the recorder's card (not the one being recorded)"
@@ -20,18 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    failed: list[str] = []
+    all_gone = True
 
     def action(link) -> list[str]:
-        out = []
-        for name in args.files:
-            try:
-                link.delete(name)
-                out.append(f"deleted {name.upper()}")
-            except DeviceError as exc:
-                print(f"host rm: {name}: {refusal(exc)}", file=sys.stderr)
-                failed.append(name)
-        return out
+        nonlocal all_gone
+        all_gone = delete_files(link, args.files, "host rm")
+        return []
 
     rc = run_on_link(args, "host rm", action)
-    return rc or (1 if failed else 0)
+    return rc or (0 if all_gone else 1)

@@ -114,7 +114,10 @@ def test_a_device_that_is_not_the_recorder_is_a_clear_error(reply, words, capsys
     path, stop = _other_device(reply)
     try:
         for cmd in (["status"], ["pull", "--list"], ["start"], ["rm", "X.TXT"]):
-            assert main([*cmd, "--port", path, "--timeout", "0.3"]) == 1
+            # a silent device costs the whole timeout; one that answers gets
+            # time to answer even on a loaded machine
+            wait = "0.3" if reply is None else "1.0"
+            assert main([*cmd, "--port", path, "--timeout", wait]) == 1
             err = capsys.readouterr().err
             assert words in err and path in err and "Traceback" not in err
     finally:
