@@ -191,7 +191,7 @@ struct FakeTarget : dfr::ProtocolTarget {
         for (size_t k = 0; k < n; ++k) out[k] = line[k];
         return n;
     }
-    bool latest_sample(dfr::ProtoSample& out) override {
+    bool next_stream_sample(dfr::ProtoSample& out) override {
         if (seq == 0) return false;
         out.seq = seq - 1;
         out.t_us = 1000 + 25000 * (seq - 1);

@@ -625,7 +625,7 @@ void Protocol::step_job() {
 
 void Protocol::step_stream() {
     ProtoSample s;
-    if (!target_.latest_sample(s)) return;
+    if (!target_.next_stream_sample(s)) return;
     if (stream_have_ && s.session == stream_session_ && s.seq <= stream_last_seq_) return;
     if (stream_have_ && s.session == stream_session_ && s.seq < stream_last_seq_ + stream_every_) {
         return;

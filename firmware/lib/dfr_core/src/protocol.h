@@ -94,7 +94,7 @@ public:
     virtual ProtoResult set_rate(uint32_t hz) = 0;
     // The next sample for `stream`: the oldest not yet given (the last one
     // again when none has come since); false if none yet.
-    virtual bool latest_sample(ProtoSample& out) = 0;
+    virtual bool next_stream_sample(ProtoSample& out) = 0;
     // `stream` switched on or off (a target may collect samples only while on).
     virtual void set_streaming(bool on) { (void)on; }
     // `header`: snapshot the card session header (docs/card-format.md) of the

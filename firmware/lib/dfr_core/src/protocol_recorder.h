@@ -32,7 +32,7 @@ public:
     ProtoResult start_recording() override;
     ProtoResult stop_recording() override;
     ProtoResult set_rate(uint32_t hz) override;
-    bool latest_sample(ProtoSample& out) override;
+    bool next_stream_sample(ProtoSample& out) override;
     void set_streaming(bool on) override;
     ProtoResult header_begin(uint32_t& session, bool& recording) override;
     size_t header_line(uint8_t index, char* out, size_t cap) override;
@@ -217,7 +217,7 @@ inline size_t RecorderTarget::header_line(uint8_t index, char* out, size_t cap) 
     return n > 0 && out[n - 1] == '\n' ? n - 1 : n;
 }
 
-inline bool RecorderTarget::latest_sample(ProtoSample& out) {
+inline bool RecorderTarget::next_stream_sample(ProtoSample& out) {
     // One sample per call, oldest first: the protocol calls this once per
     // poll, far more often than the sampler ticks, so the stream carries
     // every sample while the link keeps up (the live queue holds 8).
