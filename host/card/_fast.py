@@ -8,13 +8,19 @@ outputs are clamped to the int32 range) and returns ``bad`` (n,) bool. Bad lines
 empty or overlong numbers) have undefined values and go to the per-line path
 of the reader, which says what is wrong with them.
 
-Two parsers with the same contract and the same results; the reader takes one
+Three parsers with the same contract and the same results; the reader takes one
 as its ``parser`` argument (``host.card.read_card(..., parser=...)``):
 
-- :func:`parse_samples` (the default): plain lines by digit arithmetic on
-  8-byte words, every other line through the careful parser;
+- :func:`parse_c` (the default when ``host.card._cparse`` is built): the C
+  extension checks every line's ``*HH`` tail and XOR checksum and reads its
+  numbers in one pass; every other line through the careful parser. With it the
+  reader also uses the compiled line scan (``host.card._lines.scan``);
+- :func:`parse_samples` (the default without the extension): plain lines by
+  digit arithmetic on 8-byte words, every other line through the careful parser;
 - :func:`parse_bulk`: the careful parser alone (numpy's C number parser on
   whole chunks, with checks that find the culprits when it refuses one).
+
+:data:`DEFAULT_PARSER` is the first of the first two that is available.
 """
 
 from __future__ import annotations
@@ -24,6 +30,11 @@ from collections.abc import Callable
 import numpy as np
 
 from host.card import _lines
+
+try:                                  # setup.py builds it where there is a C compiler
+    from host.card import _cparse
+except ImportError:
+    _cparse = None  # type: ignore[assignment]
 
 #: (data, starts, body_end, idx, ncol, outs) -> bad
 SampleParser = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, list],
@@ -395,3 +406,31 @@ def parse_samples(data, starts, body_end, idx, ncol, outs, *,
         for o, p in zip(outs, part, strict=True):
             o[sub] = p
     return bad
+
+
+# --------------------------------------------------------------------------- C parser
+
+
+def parse_c(data, starts, body_end, idx, ncol, outs, *, careful: SampleParser = parse_bulk):
+    """Like parse_bulk (same contract and results): every line's tail and checksum checked
+    and its numbers ``-?[0-9]{1,18}`` read in one compiled pass (``host.card._cparse``,
+    the GIL released), every other line through ``careful`` (parse_bulk)."""
+    if _cparse is None:
+        raise RuntimeError("host.card._cparse is not built (see CONTRIBUTING.md)")
+    n = idx.size
+    to_careful = np.zeros(n, dtype=bool)
+    if n == 0:
+        return to_careful
+    if _cparse.parse(data, starts, body_end, idx, ncol, outs, to_careful) == 0:
+        return to_careful
+    sub = np.flatnonzero(to_careful)
+    part = [np.zeros(sub.size, dtype=o.dtype) for o in outs]
+    bad = np.zeros(n, dtype=bool)
+    bad[sub] = careful(data, starts, body_end, idx[sub], ncol, part)
+    for o, p in zip(outs, part, strict=True):
+        o[sub] = p
+    return bad
+
+
+#: the reader's parser: the compiled one where it is built
+DEFAULT_PARSER: SampleParser = parse_samples if _cparse is None else parse_c

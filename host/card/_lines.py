@@ -15,6 +15,11 @@ import numpy as np
 
 from host.card.format import line_checksum
 
+try:                                  # the compiled scan (setup.py builds it when it can)
+    from host.card import _cparse
+except ImportError:                   # no C compiler at install time: the numpy scan
+    _cparse = None  # type: ignore[assignment]
+
 #: bytes per chunk of every bulk pass (this line scan and the sample parsers of
 #: host.card._fast): small enough for the temporaries to stay in cache
 _CHUNK_BYTES = 256 << 10
@@ -73,10 +78,16 @@ def line_bytes(blob: bytes | mmap.mmap, lines: LineTable, i: int) -> bytes:
     return blob[a:b]
 
 
-def scan(d: np.ndarray, release: Callable[[int, int], None] | None = None) -> LineTable:
+def scan(d: np.ndarray, release: Callable[[int, int], None] | None = None, *,
+         compiled: bool = False) -> LineTable:
     """Split the bytes ``d`` into lines and classify them, one chunk of whole lines at a
     time. ``release(a, b)``, when given, is called for every byte range [a, b) the scan
-    is done with (the reader drops those pages of a mapped file from its memory)."""
+    is done with (the reader drops those pages of a mapped file from its memory).
+    ``compiled``: the C scan of ``host.card._cparse`` (one pass per line: find its end,
+    check its tail and XOR checksum, classify it) instead of the numpy one; the same
+    table either way."""
+    if compiled:
+        return _scan_compiled(d, release)
     size = d.size
     nl_total = 0
     for i in range(0, size, _CHUNK_BYTES):
@@ -84,9 +95,7 @@ def scan(d: np.ndarray, release: Callable[[int, int], None] | None = None) -> Li
         if release is not None:
             release(i, i + _CHUNK_BYTES)
     nlines = nl_total + (1 if size and d[-1] != 10 else 0)
-    pos = np.int32 if size < 2**31 - 2**26 else np.int64    # byte offsets
-    out = LineTable(starts=np.empty(nlines, dtype=pos), body_end=np.empty(nlines, dtype=pos),
-                    kind=np.empty(nlines, dtype=np.uint8), nlines=nlines)
+    out = _new_table(size, nlines)
     k = 0
     line = 0
     while k < size:
@@ -113,6 +122,38 @@ def scan(d: np.ndarray, release: Callable[[int, int], None] | None = None) -> Li
         if release is not None:
             release(k, k2)
         k = k2
+    return out
+
+
+def _new_table(size: int, nlines: int) -> LineTable:
+    pos = np.int32 if size < 2**31 - 2**26 else np.int64    # byte offsets
+    return LineTable(starts=np.empty(nlines, dtype=pos), body_end=np.empty(nlines, dtype=pos),
+                     kind=np.empty(nlines, dtype=np.uint8), nlines=nlines)
+
+
+def _scan_compiled(d: np.ndarray, release: Callable[[int, int], None] | None) -> LineTable:
+    """scan() by host.card._cparse: the same chunks, the same table."""
+    if _cparse is None:
+        raise RuntimeError("host.card._cparse is not built (see CONTRIBUTING.md)")
+    size = d.size
+    nl_total = 0
+    for i in range(0, size, _CHUNK_BYTES):
+        nl_total += _cparse.count_lines(d, i, i + _CHUNK_BYTES)
+        if release is not None:
+            release(i, i + _CHUNK_BYTES)
+    nlines = nl_total + (1 if size and d[-1] != 10 else 0)
+    out = _new_table(size, nlines)
+    k = line = 0
+    while k < size:
+        k2, m, has_nl = _cparse.scan(d, k, k + _CHUNK_BYTES, out.starts, out.body_end,
+                                     out.kind, line, _MAX_FAST_LINE)
+        line += m
+        out.last_has_nl = out.last_has_nl and has_nl
+        if release is not None:
+            release(k, k2)
+        k = k2
+    if line != nlines:                  # cannot happen: the two passes count the same LFs
+        raise RuntimeError(f"line scan found {line} lines, the count {nlines}")
     return out
 
 

@@ -66,7 +66,7 @@ _NUM_RE = re.compile(rb"^-?[0-9]{1,18}$")
 
 
 def read_card(path_or_file, *, scales: dict | None = None, mount=None,
-              parser: _fast.SampleParser = _fast.parse_samples) -> Card:
+              parser: _fast.SampleParser = _fast.DEFAULT_PARSER) -> Card:
     """Read every session of a card file. See the module docstring.
 
     ``scales`` (column -> SI units per count) is used for samples without a
@@ -74,8 +74,10 @@ def read_card(path_or_file, *, scales: dict | None = None, mount=None,
     standard configuration (gyro 2000 dps, accel 16 g HR, mag 1.3 gauss) are
     used. ``mount`` (see :func:`host.frames.mount_matrix`) overrides the header's
     ``#mount`` for every session. ``parser`` reads the sample lines in bulk: the
-    fast :func:`host.card._fast.parse_samples` (the default) or the careful
-    :func:`host.card._fast.parse_bulk` alone; both give the same card. Raises
+    compiled :func:`host.card._fast.parse_c` (the default where the C extension is
+    built; it brings the compiled line scan with it), the numpy
+    :func:`host.card._fast.parse_samples` (the default without it) or the careful
+    :func:`host.card._fast.parse_bulk` alone; all give the same card. Raises
     :class:`CardError` if the file is not a card at all.
     """
     blob, source = _read_bytes(path_or_file)
@@ -181,7 +183,7 @@ class _Reader:
         return line_bytes(self.blob, self.lines, i)
 
     def run(self) -> Card:
-        self.lines = scan(self.data, self.release)
+        self.lines = scan(self.data, self.release, compiled=self.parser is _fast.parse_c)
         self.starts, self.body_end = self.lines.starts, self.lines.body_end
         self.kind = kind = self.lines.kind
         self.nlines = n = self.lines.nlines
