@@ -17,11 +17,15 @@ a fresh subprocess so peak memory is that of the step alone:
     pair and the median, the load before and after every pair (issue 18 row 1:
     target read_card <= 1.0x read_csv with every checksum verified, peak RSS
     <= 0.6x read_csv's);
+    read_card uses its default parser (host.card._fast.DEFAULT_PARSER: parse_c,
+    the C extension, where it is built; its name is printed);
+  - with --numpy: read_card(parser=parse_samples) too (the numpy parser and scan,
+    what the reader does without the extension), in the same rounds;
   - with --reference: read_card(parser=parse_bulk) (the careful parser alone) too.
 
     python tools/bench/bench_parse.py [--hours 24 | --samples N] [--rate 40]
                                       [--keep DIR [--reuse]] [--baseline REV]
-                                      [--rounds 3] [--reference]
+                                      [--rounds 3] [--numpy] [--reference]
 """
 
 from __future__ import annotations
@@ -122,6 +126,8 @@ def main() -> int:
                     help="card length in samples (instead of --hours; issue 18: 1970000)")
     ap.add_argument("--rounds", type=int, default=3,
                     help="interleaved read_card / read_csv pairs (default 3)")
+    ap.add_argument("--numpy", action="store_true",
+                    help="also time read_card with the numpy parser (parse_samples)")
     ap.add_argument("--reference", action="store_true",
                     help="also time read_card with the careful parser alone (parse_bulk)")
     args = ap.parse_args()
@@ -156,31 +162,41 @@ def main() -> int:
     head = CHILD_HEAD.format(root=str(ROOT))
     card_code = head + f"""
 from host.card import read_card, _fast
-t = time.perf_counter(); c = read_card({str(card_path)!r}, parser=_fast.PARSER); \
-dt = time.perf_counter() - t
+parser = _fast.PARSER
+t = time.perf_counter(); t_cpu = time.process_time()
+c = read_card({str(card_path)!r}, parser=parser)
+dt = time.perf_counter() - t; dt_cpu = time.process_time() - t_cpu
 peak = hwm_mb()
-print(json.dumps(dict(t=dt, base_mb=base, peak_mb=peak, samples=c.stats.samples,
-                      issues=len(c.issues))))
+print(json.dumps(dict(t=dt, cpu=dt_cpu, base_mb=base, peak_mb=peak, samples=c.stats.samples,
+                      issues=len(c.issues), parser=parser.__name__)))
 """
     pd_code = head + f"""
 import pandas as pd
-t = time.perf_counter(); df = pd.read_csv({str(csv_path)!r}); dt = time.perf_counter() - t
+t = time.perf_counter(); t_cpu = time.process_time()
+df = pd.read_csv({str(csv_path)!r})
+dt = time.perf_counter() - t; dt_cpu = time.process_time() - t_cpu
 peak = hwm_mb()
-print(json.dumps(dict(t=dt, base_mb=base, peak_mb=peak, rows=len(df))))
+print(json.dumps(dict(t=dt, cpu=dt_cpu, base_mb=base, peak_mb=peak, rows=len(df))))
 """
     pairs = []
     for k in range(max(args.rounds, 1)):
         load0 = _load()
         first, second = (card_code, pd_code) if k % 2 == 0 else (pd_code, card_code)
-        a = run_child(first.replace("_fast.PARSER", "_fast.parse_samples"))
-        b = run_child(second.replace("_fast.PARSER", "_fast.parse_samples"))
+        a = run_child(first.replace("_fast.PARSER", "_fast.DEFAULT_PARSER"))
+        b = run_child(second.replace("_fast.PARSER", "_fast.DEFAULT_PARSER"))
         rc, rp = (a, b) if k % 2 == 0 else (b, a)
+        npy = (run_child(card_code.replace("_fast.PARSER", "_fast.parse_samples"))
+               if args.numpy else None)
         ref = (run_child(card_code.replace("_fast.PARSER", "_fast.parse_bulk"))
                if args.reference else None)
         pairs.append((rc, rp, ref))
-        print(f"round {k + 1}: read_card {rc['t']:.2f} s ({rc['peak_mb']:.0f} MB), read_csv "
-              f"{rp['t']:.2f} s ({rp['peak_mb']:.0f} MB): ratio {rc['t'] / rp['t']:.2f}, "
-              f"RSS ratio {rc['peak_mb'] / rp['peak_mb']:.2f}"
+        print(f"round {k + 1}: read_card ({rc['parser']}) {rc['t']:.2f} s (CPU "
+              f"{rc['cpu']:.2f} s, {rc['peak_mb']:.0f} MB), read_csv {rp['t']:.2f} s (CPU "
+              f"{rp['cpu']:.2f} s, {rp['peak_mb']:.0f} MB): ratio {rc['t'] / rp['t']:.2f} "
+              f"(CPU {rc['cpu'] / rp['cpu']:.2f}), RSS ratio "
+              f"{rc['peak_mb'] / rp['peak_mb']:.2f}"
+              + (f"; numpy parser {npy['t']:.2f} s (CPU {npy['cpu']:.2f} s, "
+                 f"ratio {npy['t'] / rp['t']:.2f})" if npy else "")
               + (f"; reference parser {ref['t']:.2f} s" if ref else "")
               + f"; load {load0} -> {_load()}", flush=True)
     ratios = sorted(rc["t"] / rp["t"] for rc, rp, _ in pairs)
@@ -213,14 +229,18 @@ t = time.perf_counter(); fl = split_flights(rec); t_fl = time.perf_counter() - t
 peak = hwm_mb()
 print(json.dumps(dict(t_rec=t_rec, t_fl=t_fl, flights=len(fl), peak_mb=peak)))
 """)
-    print(f"read_card:        {r_card['t']:7.2f} s  peak RSS {r_card['peak_mb']:7.0f} MB "
+    cpu_ratios = sorted(rc["cpu"] / rp["cpu"] for rc, rp, _ in pairs)
+    print(f"read_card:        {r_card['t']:7.2f} s  ({r_card['parser']}) peak RSS "
+          f"{r_card['peak_mb']:7.0f} MB "
           f"(interpreter+imports {r_card['base_mb']:.0f} MB), {r_card['samples']} samples, "
           f"{r_card['issues']} issues")
     print(f"pandas.read_csv:  {r_pd['t']:7.2f} s  peak RSS {r_pd['peak_mb']:7.0f} MB, "
           f"{r_pd['rows']} rows (same rows, plain CSV, no checksums)")
     print(f"ratio read_card / read_csv: median {ratios[len(ratios) // 2]:.2f} over "
           f"{len(ratios)} interleaved pairs (range {ratios[0]:.2f}-{ratios[-1]:.2f}); peak RSS "
-          f"ratio {r_card['peak_mb'] / r_pd['peak_mb']:.2f} (target: <= 1.0 and <= 0.6)")
+          f"ratio {r_card['peak_mb'] / r_pd['peak_mb']:.2f} (target: <= 1.0 and <= 0.6); CPU "
+          f"time ratio median {cpu_ratios[len(cpu_ratios) // 2]:.2f} (range "
+          f"{cpu_ratios[0]:.2f}-{cpu_ratios[-1]:.2f})")
     if r_base:
         print(f"read_card at {args.baseline}: {r_base['t']:7.2f} s  peak RSS "
               f"{r_base['peak_mb']:7.0f} MB, {r_base['samples']} samples, "
