@@ -20,6 +20,9 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+# setuptools >= 77 (pyproject.toml's build requirement) in the venv too, so that
+# `python setup.py build_ext --inplace` rebuilds host.card._cparse there
+.venv/bin/python -m pip install -q "setuptools>=77" >/dev/null 2>&1 || true
 
 # setuptools' "Editable installation ... careful with folders ... same name as
 # your package" box is advice for other layouts (here the package is the
