@@ -1,6 +1,6 @@
 """The compiled card parser (host.card._cparse) on its own: which sample lines it reads
 and what it refuses (those go to the careful path), the values it writes, its line scan
-against the numpy one on random bytes, and the reader without it.
+against the numpy one on random bytes.
 
 Without the extension these tests fail under CI (``CI`` set: CI installs with a C
 compiler) and are skipped, with the reason shown, elsewhere.
@@ -9,9 +9,6 @@ compiler) and are skipped, with the reason shown, elsewhere.
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +18,6 @@ from test_card_differential import _read, assert_same_card, assert_same_scan, ne
 
 from host.card import _fast, _lines
 from host.card.format import line_checksum
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(autouse=True)
@@ -185,18 +180,3 @@ def test_c_parser_reads_exactly_the_plain_lines_on_random_sample_lines(bodies):
     card = _read(text, _fast.parse_c)
     assert_same_card(card, _read(text, _fast.parse_bulk))
     assert_same_card(card, _read(text, _fast.parse_samples))
-
-
-def test_without_the_extension_the_reader_falls_back_to_numpy():
-    """With host.card._cparse not importable the reader's default is parse_samples and
-    the card is the same."""
-    code = (
-        "import sys; sys.modules['host.card._cparse'] = None\n"
-        "from host.card import _fast, read_card\n"
-        "c = read_card('examples/card.txt')\n"
-        "print(_fast.DEFAULT_PARSER.__name__, c.stats.samples, len(c.issues))\n")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, check=True).stdout.split()
-    from host.card import read_card
-    card = read_card(ROOT / "examples" / "card.txt")
-    assert out == ["parse_samples", str(card.stats.samples), str(len(card.issues))]

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -168,3 +169,17 @@ def test_mapped_file_read_in_blocks_with_pages_dropped_reads_like_a_stream(tmp_p
         assert_same_card(read_card(path, parser=parse_c), mapped)
         assert_same_card(read_card(path, parser=parse_samples), mapped)
         assert_same_card(_read(data, parse_c, str(path)), mapped)
+
+
+def test_without_the_extension_the_reader_falls_back_to_numpy():
+    """With host.card._cparse not importable the reader's default is parse_samples and
+    the card is the same."""
+    code = (
+        "import sys; sys.modules['host.card._cparse'] = None\n"
+        "from host.card import _fast, read_card\n"
+        "c = read_card('examples/card.txt')\n"
+        "print(_fast.DEFAULT_PARSER.__name__, c.stats.samples, len(c.issues))\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout.split()
+    card = read_card(ROOT / "examples" / "card.txt")
+    assert out == ["parse_samples", str(card.stats.samples), str(len(card.issues))]
