@@ -1,20 +1,19 @@
 /* Compiled passes of the card reader (host.card._lines and host.card._fast).
  *
- * Three functions over the card's bytes (any object with the buffer protocol),
+ * Two functions over the card's bytes (any object with the buffer protocol),
  * writing into arrays the caller allocated (numpy arrays, through the buffer
  * protocol: this file needs only the CPython headers). Each releases the GIL
  * while it runs.
  *
- *   count_lines(data, a, b) -> int
- *       the number of LF bytes in data[a:b].
- *
  *   scan(data, begin, soft_end, starts, body_end, kind, line0, max_sample_len)
- *       -> (next_begin, nlines, last_has_nl)
+ *       -> (next_begin, nlines, last_has_nl, full)
  *       splits the lines that start in [begin, soft_end) (each up to its LF, or
  *       the end of the data), and for line number line0 + k writes its first
  *       byte, where its "*HH" tail begins (its end when it has none) and its kind
  *       (the K_* codes of host.card._lines), checking the line's XOR checksum.
- *       The rules are those of host.card._lines._classify, byte for byte.
+ *       The rules are those of host.card._lines._classify, byte for byte. Stops
+ *       early, with full = True, when the arrays have no room for another line
+ *       (the caller grows them and goes on from next_begin).
  *
  *   parse(data, starts, body_end, idx, ncol, outs, bad) -> n_bad
  *       for every sample line idx[k]: checks its "*HH" tail and XOR checksum and
@@ -104,33 +103,24 @@ static int byte_array(PyObject *obj, int writable, const char *what, Py_buffer *
     return 0;
 }
 
-/* ------------------------------------------------------------ count_lines */
-
-static PyObject *count_lines(PyObject *self, PyObject *args) {
-    (void)self;
-    PyObject *data_obj;
-    Py_ssize_t a, b;
-    if (!PyArg_ParseTuple(args, "Onn:count_lines", &data_obj, &a, &b)) return NULL;
-    Py_buffer d;
-    if (byte_array(data_obj, 0, "data", &d) < 0) return NULL;
-    if (a < 0) a = 0;
-    if (b > d.len) b = d.len;
-    Py_ssize_t count = 0;
-    Py_BEGIN_ALLOW_THREADS
-    const unsigned char *p = (const unsigned char *)d.buf + a;
-    const unsigned char *end = (const unsigned char *)d.buf + (b > a ? b : a);
-    while (p < end) {
-        const unsigned char *q = memchr(p, '\n', (size_t)(end - p));
-        if (!q) break;
-        count++;
-        p = q + 1;
-    }
-    Py_END_ALLOW_THREADS
-    PyBuffer_Release(&d);
-    return PyLong_FromSsize_t(count);
-}
-
 /* ------------------------------------------------------------ scan */
+
+/* XOR of the bytes p[0:n], eight at a time */
+static unsigned int xor_bytes(const unsigned char *p, Py_ssize_t n) {
+    uint64_t w = 0;
+    Py_ssize_t k = 0;
+    for (; k + 8 <= n; k += 8) {
+        uint64_t x;
+        memcpy(&x, p + k, 8);
+        w ^= x;
+    }
+    w ^= w >> 32;
+    w ^= w >> 16;
+    w ^= w >> 8;
+    unsigned int x = (unsigned int)(w & 0xFF);
+    for (; k < n; k++) x ^= p[k];
+    return x;
+}
 
 /* Kind and body end of the line [st, en) (LF cut off), as host.card._lines._classify. */
 static int classify(const unsigned char *d, Py_ssize_t st, Py_ssize_t en,
@@ -149,21 +139,7 @@ static int classify(const unsigned char *d, Py_ssize_t st, Py_ssize_t en,
         return K_UNWRITTEN;
     if (length == 0) return K_BLANK;
     if (!tail_ok || be <= st) return K_DAMAGED;
-    /* XOR of the body, eight bytes at a time */
-    const unsigned char *p = d + st;
-    Py_ssize_t nb = be - st;
-    uint64_t w = 0;
-    Py_ssize_t k = 0;
-    for (; k + 8 <= nb; k += 8) {
-        uint64_t x;
-        memcpy(&x, p + k, 8);
-        w ^= x;
-    }
-    w ^= w >> 32;
-    w ^= w >> 16;
-    w ^= w >> 8;
-    unsigned int x = (unsigned int)(w & 0xFF);
-    for (; k < nb; k++) x ^= p[k];
+    unsigned int x = xor_bytes(d + st, be - st);
     if ((int)x != h1 * 16 + h2) return K_DAMAGED;
     unsigned char first = d[st];
     if (first == '#') return K_HEADER;
@@ -204,13 +180,13 @@ static PyObject *scan(PyObject *self, PyObject *args) {
         goto done;
     }
     Py_ssize_t size = d.len, pos = begin, line = line0;
-    int last_has_nl = 1, overflow = 0;
+    int last_has_nl = 1, full = 0;
     Py_BEGIN_ALLOW_THREADS
     const unsigned char *bytes = (const unsigned char *)d.buf;
     unsigned char *kinds = (unsigned char *)kind.buf;
     while (pos < size && pos < soft_end) {
         if (line >= starts.n) {
-            overflow = 1;
+            full = 1;
             break;
         }
         const unsigned char *q = memchr(bytes + pos, '\n', (size_t)(size - pos));
@@ -228,11 +204,8 @@ static PyObject *scan(PyObject *self, PyObject *args) {
         }
     }
     Py_END_ALLOW_THREADS
-    if (overflow) {
-        PyErr_SetString(PyExc_ValueError, "more lines than the line table holds");
-        goto done;
-    }
-    result = Py_BuildValue("nnO", pos, line - line0, last_has_nl ? Py_True : Py_False);
+    result = Py_BuildValue("nnOO", pos, line - line0, last_has_nl ? Py_True : Py_False,
+                           full ? Py_True : Py_False);
 done:
     int_array_release(&starts);
     int_array_release(&ends);
@@ -243,47 +216,88 @@ done:
 
 /* ------------------------------------------------------------ parse */
 
+static inline void store(IntArray *o, Py_ssize_t k, int64_t v) {
+    if (o->size == 4) {
+        if (v > INT32_MAX) v = INT32_MAX;
+        if (v < INT32_MIN) v = INT32_MIN;
+        ((int32_t *)o->ptr)[k] = (int32_t)v;
+    } else {
+        ((int64_t *)o->ptr)[k] = v;
+    }
+}
+
+#define ONES UINT64_C(0x0101010101010101)
+
+/* index of the lowest byte of w (not 0) that has its top bit set */
+static inline int first_marked_byte(uint64_t w) {
+#if defined(__GNUC__) || defined(__clang__)
+    return __builtin_ctzll(w) >> 3;
+#else
+    int i = 0;
+    while (!(w & 0x80)) {
+        w >>= 8;
+        i++;
+    }
+    return i;
+#endif
+}
+
 /* Reads the body [s, e) with its tail at e: 1 if its checksum matches and it is ncol
- * numbers -?[0-9]{1,18}, writing column j to outs[j][k]; 0 otherwise. */
+ * numbers -?[0-9]{1,18}, writing column j to outs[j][k]; 0 otherwise.
+ * A number of at most 7 digits whose end lies in the 8 bytes from its first digit is
+ * read from one little-endian word (the first character in the lowest byte): the
+ * digits are found by a bytewise compare, moved to the top of the word and combined
+ * in three multiply-shift steps (pairs, fours, eights); longer numbers and numbers
+ * near the end of the data digit by digit. */
 static int parse_line(const unsigned char *d, Py_ssize_t size, Py_ssize_t s, Py_ssize_t e,
                       Py_ssize_t ncol, IntArray *outs, Py_ssize_t k) {
     if (s < 0 || e <= s || e + 3 > size || d[e] != '*') return 0;
     int h1 = hex_value(d[e + 1]), h2 = hex_value(d[e + 2]);
     if (h1 < 0 || h2 < 0) return 0;
-    unsigned int x = 0;
+    if ((int)xor_bytes(d + s, e - s) != h1 * 16 + h2) return 0;
     Py_ssize_t p = s, col = 0;
     for (;;) {
-        unsigned char c = d[p];
-        int neg = c == '-';
-        if (neg) {
-            x ^= c;
-            p++;
-        }
-        Py_ssize_t q = p;
+        if (col == ncol) return 0;
+        int neg = d[p] == '-';
+        p += neg;
         int64_t v = 0;
-        while (p < e) {
-            unsigned int dig = (unsigned int)d[p] - '0';
-            if (dig > 9) break;
-            if (p - q == 18) return 0; /* a 19th digit */
-            x ^= d[p];
-            v = v * 10 + (int64_t)dig;
-            p++;
+        int nd = 8;
+        if (p + 8 <= size) {
+            uint64_t w;
+            memcpy(&w, d + p, 8);
+            uint64_t x = w ^ (ONES * 0x30);             /* a digit byte is now 0..9 */
+            /* the top bit of each byte that is not 0..9 */
+            uint64_t other = (((x & (ONES * 0x7F)) + ONES * 0x76) | x) & (ONES * 0x80);
+            if (other) {
+                nd = first_marked_byte(other);          /* digits before the first other */
+                if (nd == 0) return 0;                  /* an empty number, or '-' alone */
+                x <<= 8 * (8 - nd);                     /* the digits at the top, zeros below */
+                x = x * 10 + (x >> 8);
+                x = (((x & UINT64_C(0x000000FF000000FF)) * (100 + (UINT64_C(1000000) << 32))) +
+                     (((x >> 16) & UINT64_C(0x000000FF000000FF)) *
+                      (1 + (UINT64_C(10000) << 32)))) >> 32;
+                v = (int64_t)x;
+                p += nd;
+            }
         }
-        if (p == q || col == ncol) return 0;
-        if (neg) v = -v;
-        IntArray *o = &outs[col];
-        if (o->size == 4) {
-            if (v > INT32_MAX) v = INT32_MAX;
-            if (v < INT32_MIN) v = INT32_MIN;
+        if (nd == 8) {                                  /* long, or near the end */
+            Py_ssize_t q = p;
+            while (p < e) {
+                unsigned int dig = (unsigned int)d[p] - '0';
+                if (dig > 9) break;
+                if (p - q == 18) return 0;              /* a 19th digit */
+                v = v * 10 + (int64_t)dig;
+                p++;
+            }
+            if (p == q) return 0;
         }
-        put_int(o, k, v);
+        store(&outs[col], k, neg ? -v : v);
         col++;
         if (p == e) break;
         if (d[p] != ',') return 0;
-        x ^= ',';
         p++;
     }
-    return col == ncol && (int)x == h1 * 16 + h2;
+    return col == ncol;
 }
 
 static PyObject *parse(PyObject *self, PyObject *args) {
@@ -369,10 +383,9 @@ done:
 /* ------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
-    {"count_lines", count_lines, METH_VARARGS, "count_lines(data, a, b): LF bytes in data[a:b]"},
     {"scan", scan, METH_VARARGS,
      "scan(data, begin, soft_end, starts, body_end, kind, line0, max_sample_len) -> "
-     "(next_begin, nlines, last_has_nl): split and classify the lines starting in "
+     "(next_begin, nlines, last_has_nl, full): split and classify the lines starting in "
      "[begin, soft_end)"},
     {"parse", parse, METH_VARARGS,
      "parse(data, starts, body_end, idx, ncol, outs, bad) -> n_bad: checksum and read the "

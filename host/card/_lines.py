@@ -132,28 +132,30 @@ def _new_table(size: int, nlines: int) -> LineTable:
 
 
 def _scan_compiled(d: np.ndarray, release: Callable[[int, int], None] | None) -> LineTable:
-    """scan() by host.card._cparse: the same chunks, the same table."""
+    """scan() by host.card._cparse: the same table, in one pass over the bytes (the
+    table starts at room for a line per 32 bytes and doubles when it is full)."""
     if _cparse is None:
         raise RuntimeError("host.card._cparse is not built (see CONTRIBUTING.md)")
     size = d.size
-    nl_total = 0
-    for i in range(0, size, _CHUNK_BYTES):
-        nl_total += _cparse.count_lines(d, i, i + _CHUNK_BYTES)
-        if release is not None:
-            release(i, i + _CHUNK_BYTES)
-    nlines = nl_total + (1 if size and d[-1] != 10 else 0)
-    out = _new_table(size, nlines)
+    out = _new_table(size, size // 32 + 64)
     k = line = 0
     while k < size:
-        k2, m, has_nl = _cparse.scan(d, k, k + _CHUNK_BYTES, out.starts, out.body_end,
-                                     out.kind, line, _MAX_FAST_LINE)
+        k2, m, has_nl, full = _cparse.scan(d, k, k + _CHUNK_BYTES, out.starts, out.body_end,
+                                           out.kind, line, _MAX_FAST_LINE)
         line += m
         out.last_has_nl = out.last_has_nl and has_nl
+        if full:
+            room = _new_table(size, 2 * out.nlines)
+            room.starts[:line] = out.starts[:line]
+            room.body_end[:line] = out.body_end[:line]
+            room.kind[:line] = out.kind[:line]
+            out.starts, out.body_end, out.kind = room.starts, room.body_end, room.kind
+            out.nlines = room.nlines
         if release is not None:
             release(k, k2)
         k = k2
-    if line != nlines:                  # cannot happen: the two passes count the same LFs
-        raise RuntimeError(f"line scan found {line} lines, the count {nlines}")
+    out.starts, out.body_end, out.kind = out.starts[:line], out.body_end[:line], out.kind[:line]
+    out.nlines = line
     return out
 
 

@@ -125,9 +125,19 @@ def test_bad_arguments_raise_instead_of_reading_out_of_bounds():
                 [outs[0], outs[1], np.zeros(1, np.float64)], bad)
     with pytest.raises(ValueError):
         c.parse(data, table.starts, table.body_end, np.array([0, 0]), 3, outs, bad)
-    with pytest.raises(ValueError):       # a line table too small for the lines
-        c.scan(data, 0, data.size, np.zeros(0, np.int32), np.zeros(0, np.int32),
-               np.zeros(0, np.uint8), 0, 1 << 16)
+    with pytest.raises(ValueError):
+        c.scan(data, 0, data.size, np.zeros(1, np.int32), np.zeros(2, np.int32),
+               np.zeros(1, np.uint8), 0, 1 << 16)
+    # a line table too small for the lines: the scan stops and says so
+    assert c.scan(data, 0, data.size, np.zeros(0, np.int32), np.zeros(0, np.int32),
+                  np.zeros(0, np.uint8), 0, 1 << 16) == (0, 0, True, True)
+
+
+def test_the_compiled_scan_grows_its_table():
+    """A card of blank lines (one line per byte, far more than the first guess of a line
+    per 32 bytes) and one of long lines: the numpy scan's table."""
+    assert_same_scan(b"\n" * 10_000 + frame(b"1,2,3") + b"\n" + b"\r\n" * 5000)
+    assert_same_scan((frame(b"1," * 5000 + b"1") + b"\n") * 20)
 
 
 def test_the_parse_releases_the_gil_and_threads_agree():
