@@ -34,7 +34,7 @@ from host.card import _lines
 try:                                  # setup.py builds it where there is a C compiler
     from host.card import _cparse
 except ImportError:
-    _cparse = None
+    _cparse = None  # type: ignore[assignment]
 
 #: (data, starts, body_end, idx, ncol, outs) -> bad
 SampleParser = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, list],

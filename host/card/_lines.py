@@ -18,7 +18,7 @@ from host.card.format import line_checksum
 try:                                  # the compiled scan (setup.py builds it when it can)
     from host.card import _cparse
 except ImportError:                   # no C compiler at install time: the numpy scan
-    _cparse = None
+    _cparse = None  # type: ignore[assignment]
 
 #: bytes per chunk of every bulk pass (this line scan and the sample parsers of
 #: host.card._fast): small enough for the temporaries to stay in cache
