@@ -228,6 +228,14 @@ static inline void store(IntArray *o, Py_ssize_t k, int64_t v) {
 
 #define ONES UINT64_C(0x0101010101010101)
 
+/* the 8-byte words below are read with the first byte lowest: little-endian only */
+static int little_endian(void) {
+    const uint16_t one = 1;
+    unsigned char first;
+    memcpy(&first, &one, 1);
+    return first == 1;
+}
+
 /* index of the lowest byte of w (not 0) that has its top bit set */
 static inline int first_marked_byte(uint64_t w) {
 #if defined(__GNUC__) || defined(__clang__)
@@ -248,9 +256,9 @@ static inline int first_marked_byte(uint64_t w) {
  * read from one little-endian word (the first character in the lowest byte): the
  * digits are found by a bytewise compare, moved to the top of the word and combined
  * in three multiply-shift steps (pairs, fours, eights); longer numbers and numbers
- * near the end of the data digit by digit. */
+ * near the end of the data (and every number on a big-endian machine) digit by digit. */
 static int parse_line(const unsigned char *d, Py_ssize_t size, Py_ssize_t s, Py_ssize_t e,
-                      Py_ssize_t ncol, IntArray *outs, Py_ssize_t k) {
+                      Py_ssize_t ncol, IntArray *outs, Py_ssize_t k, int words) {
     if (s < 0 || e <= s || e + 3 > size || d[e] != '*') return 0;
     int h1 = hex_value(d[e + 1]), h2 = hex_value(d[e + 2]);
     if (h1 < 0 || h2 < 0) return 0;
@@ -262,7 +270,7 @@ static int parse_line(const unsigned char *d, Py_ssize_t size, Py_ssize_t s, Py_
         p += neg;
         int64_t v = 0;
         int nd = 8;
-        if (p + 8 <= size) {
+        if (words && p + 8 <= size) {
             uint64_t w;
             memcpy(&w, d + p, 8);
             uint64_t x = w ^ (ONES * 0x30);             /* a digit byte is now 0..9 */
@@ -348,6 +356,7 @@ static PyObject *parse(PyObject *self, PyObject *args) {
         goto done;
     }
     Py_ssize_t nbad = 0, out_of_range = 0;
+    int words = little_endian();
     Py_BEGIN_ALLOW_THREADS
     const unsigned char *bytes = (const unsigned char *)d.buf;
     char *flags = (char *)bad.buf;
@@ -358,7 +367,7 @@ static PyObject *parse(PyObject *self, PyObject *args) {
             break;
         }
         int ok = parse_line(bytes, d.len, (Py_ssize_t)get_int(&starts, (Py_ssize_t)i),
-                            (Py_ssize_t)get_int(&ends, (Py_ssize_t)i), ncol, outs, k);
+                            (Py_ssize_t)get_int(&ends, (Py_ssize_t)i), ncol, outs, k, words);
         flags[k] = (char)!ok;
         nbad += !ok;
     }

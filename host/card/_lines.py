@@ -2,7 +2,8 @@
 
 Every line is checksummed and given a kind (``K_*``) without a Python loop per
 line: the file is read one chunk of whole lines at a time, and the checksum of
-a line is the XOR of a running XOR at its two ends.
+a line is the XOR of a running XOR at its two ends (numpy), or the same pass in
+C (``host.card._cparse``, ``scan(..., compiled=True)``, the same table).
 """
 
 from __future__ import annotations

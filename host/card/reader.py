@@ -12,9 +12,10 @@ skipped and reported, the reader resynchronises at the next valid line, and no
 sample is dropped without an Issue saying so. Only a file without a single valid
 line (or one that cannot be opened) raises :class:`~host.card.model.CardError`.
 
-The parse is vectorised with numpy: lines are split, checksummed and
-classified in bulk (``host.card._lines``), and sample lines are turned into
-integers without a Python loop per line (``host.card._fast``). Only structural
+The parse is done in bulk: lines are split, checksummed and classified
+(``host.card._lines``), and sample lines are turned into integers without a
+Python loop per line (``host.card._fast``), by the C extension
+``host.card._cparse`` where it is built, else by numpy. Only structural
 lines (headers, events) and damaged or odd lines go through a per-line path
 (here). The session header's configuration is ``host.card._header``, the checks
 of the samples once read ``host.card._checks``.
