@@ -14,5 +14,10 @@ from setuptools import Extension, setup
 
 _ARGS = [] if sys.platform == "win32" else ["-O3", "-std=c99"]
 
-setup(ext_modules=[Extension("host.card._cparse", ["host/card/_cparse.c"], optional=True,
-                             extra_compile_args=_ARGS)])
+setup(
+    ext_modules=[
+        Extension(
+            "host.card._cparse", ["host/card/_cparse.c"], optional=True, extra_compile_args=_ARGS
+        )
+    ]
+)

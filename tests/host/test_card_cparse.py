@@ -45,39 +45,48 @@ def parse(lines: list[bytes], ncol: int = 3, eol: bytes = b"\n"):
 
 
 def test_plain_lines_are_read_exactly():
-    cols, bad = parse([frame(b"0,1500000,-7"), frame(b"123456789012345678,-5,0"),
-                       frame(b"-0,007,-2147483648")])
+    cols, bad = parse(
+        [frame(b"0,1500000,-7"), frame(b"123456789012345678,-5,0"), frame(b"-0,007,-2147483648")]
+    )
     assert bad == [False, False, False]
     assert cols == [[0, 123456789012345678, 0], [1500000, -5, 7], [-7, 0, -2147483648]]
 
 
 def test_int32_columns_are_clamped_int64_columns_are_not():
-    cols, bad = parse([frame(b"1,2,2147483648"), frame(b"1,2,-2147483649"),
-                       frame(b"-999999999999999999,999999999999999999,999999999999999999")])
+    cols, bad = parse(
+        [
+            frame(b"1,2,2147483648"),
+            frame(b"1,2,-2147483649"),
+            frame(b"-999999999999999999,999999999999999999,999999999999999999"),
+        ]
+    )
     assert bad == [False, False, False]
     assert cols[2] == [2**31 - 1, -(2**31), 2**31 - 1]
     assert cols[0][2] == -999999999999999999 and cols[1][2] == 999999999999999999
 
 
-@pytest.mark.parametrize("body", [
-    b"1,2,1234567890123456789",      # 19 digits: overlong
-    b"1,2,-1234567890123456789",
-    b"1,2,-",                        # '-' alone
-    b"1,-,3",
-    b"1,2,+3",                       # '+' is not part of the format
-    b"1,2, 3",                       # blanks
-    b"1,2,3 ",
-    b"1,,3",                         # empty number
-    b"1,2,",
-    b",1,2",
-    b"1,2",                          # wrong column count
-    b"1,2,3,4",
-    b"1,2,3-",                       # a minus that does not start a number
-    b"1,2,--3",
-    b"1,2,3.0",                      # any other character
-    b"1,2,0x10",
-    b"1,2\x00,3",                    # NUL byte
-])
+@pytest.mark.parametrize(
+    "body",
+    [
+        b"1,2,1234567890123456789",  # 19 digits: overlong
+        b"1,2,-1234567890123456789",
+        b"1,2,-",  # '-' alone
+        b"1,-,3",
+        b"1,2,+3",  # '+' is not part of the format
+        b"1,2, 3",  # blanks
+        b"1,2,3 ",
+        b"1,,3",  # empty number
+        b"1,2,",
+        b",1,2",
+        b"1,2",  # wrong column count
+        b"1,2,3,4",
+        b"1,2,3-",  # a minus that does not start a number
+        b"1,2,--3",
+        b"1,2,3.0",  # any other character
+        b"1,2,0x10",
+        b"1,2\x00,3",  # NUL byte
+    ],
+)
 def test_unusual_lines_are_left_to_the_careful_path(body):
     cols, bad = parse([frame(b"4,5,6"), frame(body), frame(b"7,8,9")])
     assert bad == [False, True, False]
@@ -89,9 +98,8 @@ def test_a_line_whose_tail_or_checksum_is_wrong_is_refused():
     wrong_sum = good[:-2] + (b"00" if good[-2:] != b"00" else b"01")
     # the format's checksum is two upper-case hex digits (docs/card-format.md)
     lower = frame(b"1,2,58", lower=True)
-    assert lower != frame(b"1,2,58")               # the checksum has a letter in it
-    data = np.frombuffer(b"\n".join([good, wrong_sum, lower, b"1,2,3"]) + b"\n",
-                         dtype=np.uint8)
+    assert lower != frame(b"1,2,58")  # the checksum has a letter in it
+    data = np.frombuffer(b"\n".join([good, wrong_sum, lower, b"1,2,3"]) + b"\n", dtype=np.uint8)
     table = _lines.scan(data, compiled=True)
     assert table.kind.tolist() == [_lines.K_SAMPLE] + [_lines.K_DAMAGED] * 3
     # the parser checks the tail itself too, whatever the caller's line table says
@@ -99,7 +107,7 @@ def test_a_line_whose_tail_or_checksum_is_wrong_is_refused():
     outs = [np.zeros(4, np.int64), np.zeros(4, np.int64), np.zeros(4, np.int32)]
     bad = np.zeros(4, dtype=bool)
     body_end = table.body_end.copy()
-    body_end[3] = 5                                 # "1,2,3" has no "*HH" at all
+    body_end[3] = 5  # "1,2,3" has no "*HH" at all
     assert _fast._cparse.parse(data, table.starts, body_end, idx, 3, outs, bad) == 3
     assert bad.tolist() == [False, True, True, True]
 
@@ -121,16 +129,39 @@ def test_bad_arguments_raise_instead_of_reading_out_of_bounds():
     with pytest.raises(ValueError):
         c.parse(data, table.starts, table.body_end, np.array([0]), 2, outs, bad)
     with pytest.raises(TypeError):
-        c.parse(data, table.starts, table.body_end, np.array([0]), 3,
-                [outs[0], outs[1], np.zeros(1, np.float64)], bad)
+        c.parse(
+            data,
+            table.starts,
+            table.body_end,
+            np.array([0]),
+            3,
+            [outs[0], outs[1], np.zeros(1, np.float64)],
+            bad,
+        )
     with pytest.raises(ValueError):
         c.parse(data, table.starts, table.body_end, np.array([0, 0]), 3, outs, bad)
     with pytest.raises(ValueError):
-        c.scan(data, 0, data.size, np.zeros(1, np.int32), np.zeros(2, np.int32),
-               np.zeros(1, np.uint8), 0, 1 << 16)
+        c.scan(
+            data,
+            0,
+            data.size,
+            np.zeros(1, np.int32),
+            np.zeros(2, np.int32),
+            np.zeros(1, np.uint8),
+            0,
+            1 << 16,
+        )
     # a line table too small for the lines: the scan stops and says so
-    assert c.scan(data, 0, data.size, np.zeros(0, np.int32), np.zeros(0, np.int32),
-                  np.zeros(0, np.uint8), 0, 1 << 16) == (0, 0, True, True)
+    assert c.scan(
+        data,
+        0,
+        data.size,
+        np.zeros(0, np.int32),
+        np.zeros(0, np.int32),
+        np.zeros(0, np.uint8),
+        0,
+        1 << 16,
+    ) == (0, 0, True, True)
 
 
 def test_the_compiled_scan_grows_its_table():
@@ -143,6 +174,7 @@ def test_the_compiled_scan_grows_its_table():
 def test_the_parse_releases_the_gil_and_threads_agree():
     """Two threads parse at once (the GIL is released inside): the same values."""
     import threading
+
     rng = np.random.default_rng(3)
     rows = rng.integers(-(10**6), 10**6, size=(20_000, 3))
     lines = [frame(",".join(map(str, r)).encode()) for r in rows.tolist()]
@@ -156,9 +188,31 @@ def test_the_parse_releases_the_gil_and_threads_agree():
     assert results[0][0] == [rows[:, j].tolist() for j in range(3)]
 
 
-_CARD_BYTES = st.lists(st.sampled_from(
-    [b"0", b"1", b"9", b"-", b",", b"*", b"A", b"f", b"#", b"!", b"\r", b"\n", b"\n",
-     b"\x00", b"\xff", b" ", b"+", b"12345678901234567890"]), max_size=200).map(b"".join)
+_CARD_BYTES = st.lists(
+    st.sampled_from(
+        [
+            b"0",
+            b"1",
+            b"9",
+            b"-",
+            b",",
+            b"*",
+            b"A",
+            b"f",
+            b"#",
+            b"!",
+            b"\r",
+            b"\n",
+            b"\n",
+            b"\x00",
+            b"\xff",
+            b" ",
+            b"+",
+            b"12345678901234567890",
+        ]
+    ),
+    max_size=200,
+).map(b"".join)
 
 
 @settings(max_examples=300, deadline=None)
@@ -168,10 +222,20 @@ def test_compiled_scan_equals_numpy_scan_on_random_bytes(data):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.lists(st.one_of(
-    st.integers(-(10**19), 10**19).map(lambda v: str(v).encode()),
-    st.sampled_from([b"", b"-", b"+1", b" 2", b"0x1", b"--1", b"1-", b"\x00"])),
-    min_size=1, max_size=5).map(b",".join), min_size=1, max_size=30))
+@given(
+    st.lists(
+        st.lists(
+            st.one_of(
+                st.integers(-(10**19), 10**19).map(lambda v: str(v).encode()),
+                st.sampled_from([b"", b"-", b"+1", b" 2", b"0x1", b"--1", b"1-", b"\x00"]),
+            ),
+            min_size=1,
+            max_size=5,
+        ).map(b",".join),
+        min_size=1,
+        max_size=30,
+    )
+)
 def test_c_parser_reads_exactly_the_plain_lines_on_random_sample_lines(bodies):
     """Framed random lines: the C parser reads a line if and only if it is three numbers
     -?[0-9]{1,18} (the per-line path's own rule), with their values (the third clamped
