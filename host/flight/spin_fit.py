@@ -19,8 +19,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares, minimize_scalar
-from scipy.signal import lombscargle
+
+# scipy is imported lazily, inside fit_sinusoid (the only user here): importing it
+# costs about a second of every `host` start-up, and the estimators run on numpy alone
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,9 @@ def fit_sinusoid(t_s: np.ndarray, y: np.ndarray, omega_min: float, omega_max: fl
     (cubic baseline, linear rate drift) follows the slow change of the
     centripetal term and of the spin over a long flight.
     """
+    from scipy.optimize import least_squares
+    from scipy.signal import lombscargle
+
     t = np.asarray(t_s, dtype=float)
     y = np.asarray(y, dtype=float)
     ok = np.isfinite(t) & np.isfinite(y)
@@ -318,18 +322,121 @@ def _refine_line(t, z, guess, r, span):
     # about 8 grid points per resolution width 2 pi / span (at most 61)
     n_grid = int(min(max(0.06 * abs(guess) * span / (2 * np.pi) * 8 + 3, 9), 61))
     grid = np.linspace(lo, hi, n_grid)
-    rss = np.array([two_line_rss(t, z, g, r)[0] for g in grid])
+    fit = TwoLineFit(t, z)
+    rss = np.array([fit.rss(g, r) for g in grid])
     i = int(np.argmin(rss))
-    sol = minimize_scalar(lambda g: two_line_rss(t, z, g, r)[0],
-                          bounds=(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]),
-                          method="bounded", options={"xatol": 1e-6})
-    best = float(sol.x)
+    best, _ = minimize_bounded(lambda g: fit.rss(g, r), float(grid[max(i - 1, 0)]),
+                               float(grid[min(i + 1, grid.size - 1)]), 1e-6)
     f0, amp_a, amp_b = two_line_rss(t, z, best, r)
     h = np.pi / (20.0 * span)
     curv = (two_line_rss(t, z, best + h, r)[0] - 2 * f0 + two_line_rss(t, z, best - h, r)[0]) / h**2
     s2 = f0 / max(2 * t.size - 12, 1)
     sigma = math.sqrt(2.0 * s2 / curv) if curv > 0 else float("nan")
     return best, f0, sigma, amp_a, amp_b
+
+
+_GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
+
+
+def minimize_bounded(f, a: float, b: float, xatol: float,
+                     max_iter: int = 200) -> tuple[float, float]:
+    """Minimum of a scalar function on [a, b] by Brent's method; (x, f(x)).
+
+    Golden-section steps, parabolic steps where the last three points allow
+    (R. P. Brent, Algorithms for Minimization without Derivatives, 1973, ch. 5),
+    until the bracket is within ``xatol`` (plus a relative 1.5e-8) of the point.
+    """
+    x = w = v = a + _GOLDEN * (b - a)
+    fx = fw = fv = f(x)
+    d = e = 0.0
+    for _ in range(max_iter):
+        m = 0.5 * (a + b)
+        tol1 = 1.5e-8 * abs(x) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if abs(x - m) <= tol2 - 0.5 * (b - a):
+            break
+        golden = True
+        if abs(e) > tol1:
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            e_old, e = e, d
+            if abs(p) < abs(0.5 * q * e_old) and q * (a - x) < p < q * (b - x):
+                d = p / q
+                golden = False
+                if (x + d) - a < tol2 or b - (x + d) < tol2:
+                    d = tol1 if x < m else -tol1
+        if golden:
+            e = (b - x) if x < m else (a - x)
+            d = _GOLDEN * e
+        u = x + (d if abs(d) >= tol1 else math.copysign(tol1, d))
+        fu = f(u)
+        if fu <= fx:
+            if u < x:
+                b = x
+            else:
+                a = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
+        else:
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v in (x, w):
+                v, fv = u, fu
+    return x, fx
+
+
+class ProjectedLS:
+    """Least squares of a complex signal on [E | B], the real baseline B projected out once.
+
+    The estimators fit the same samples with many sets of line columns E
+    (one per trial spin) and the same polynomial baseline B: B's orthonormal
+    basis and the signal's part orthogonal to it are computed here once, and
+    each trial costs one small solve (:meth:`rss`).
+    """
+
+    def __init__(self, z: np.ndarray, base: np.ndarray):
+        self.q, _ = np.linalg.qr(np.asarray(base, dtype=float))
+        self.zp = z - self.q @ (self.q.T @ z)
+
+    def rss(self, e: np.ndarray) -> float:
+        """Residual sum of squares of z on the columns ``e`` (n x m) and the baseline."""
+        ep = e - self.q @ (self.q.T @ e)
+        g = ep.conj().T @ ep
+        rhs = ep.conj().T @ self.zp
+        try:
+            c = np.linalg.solve(g, rhs)
+        except np.linalg.LinAlgError:
+            c, *_ = np.linalg.lstsq(ep, self.zp, rcond=None)
+        r = self.zp - ep @ c
+        return float(np.vdot(r, r).real)
+
+
+class TwoLineFit:
+    """:func:`two_line_rss`'s residual for many trial spins over the same samples."""
+
+    def __init__(self, t_s: np.ndarray, z: np.ndarray, drift: bool | None = None):
+        t = np.asarray(t_s, dtype=float)
+        self.drift = t.size >= 32 if drift is None else drift
+        tm = 0.5 * (t[0] + t[-1])
+        self.tau = t - tm
+        self.u = self.tau / max(0.5 * (t[-1] - t[0]), 1e-9)
+        base = np.column_stack([np.ones_like(self.u), self.u]) if self.drift else \
+            np.ones((t.size, 1))
+        self.ls = ProjectedLS(np.asarray(z), base)
+
+    def rss(self, spin: float, inertia_ratio: float) -> float:
+        ea = np.exp(1j * (inertia_ratio - 1.0) * spin * self.tau)
+        eb = np.exp(-1j * spin * self.tau)
+        cols = [ea, self.u * ea, eb, self.u * eb] if self.drift else [ea, eb]
+        return self.ls.rss(np.column_stack(cols))
 
 
 def _circle_centre(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -395,10 +502,9 @@ def _alias(w: float, nyq: float) -> float:
     return float((w + nyq) % (2.0 * nyq) - nyq)
 
 
-def _line_basis(tau: np.ndarray, half: float, w_air: float, w_nut: float,
-                nyq: float) -> np.ndarray:
-    u = tau / half
-    cols = [np.exp(1j * w_air * tau)]
+def _line_freqs(half: float, w_air: float, w_nut: float, nyq: float) -> list[float]:
+    """Frequencies of the line columns of :class:`LineModel`'s basis (the air line first)."""
+    out = [w_air]
     # the wobble line at the frequency it aliases to (above the Nyquist rate it shows up
     # folded, and left out it would pull the air line), its harmonic (small: the
     # centripetal term of an in-plane offset) only below the Nyquist rate; a line
@@ -408,9 +514,28 @@ def _line_basis(tau: np.ndarray, half: float, w_air: float, w_nut: float,
             continue
         wa = _alias(w, nyq) if abs(w) >= _LINE_NYQ * nyq else w
         if abs(wa - w_air) > 2.0 / half and abs(abs(wa) - nyq) > 0.05 * nyq:
-            cols.append(np.exp(1j * wa * tau))
+            out.append(wa)
+    return out
+
+
+def _line_basis(tau: np.ndarray, half: float, w_air: float, w_nut: float,
+                nyq: float) -> np.ndarray:
+    u = tau / half
+    cols = [np.exp(1j * w * tau) for w in _line_freqs(half, w_air, w_nut, nyq)]
     cols += [np.ones_like(u), u, u * u, u**3]
     return np.column_stack(cols).astype(complex)
+
+
+class LineFit:
+    """:func:`line_rss` for many trial lines over one piece (cubic baseline projected out once)."""
+
+    def __init__(self, tau: np.ndarray, z: np.ndarray, half: float, nyq: float):
+        self.tau, self.half, self.nyq = tau, half, nyq
+        self.ls = ProjectedLS(z, np.vander(tau / half, 4, increasing=True))
+
+    def rss(self, w_air: float, w_nut: float) -> float:
+        ws = np.asarray(_line_freqs(self.half, w_air, w_nut, self.nyq))
+        return self.ls.rss(np.exp(1j * np.multiply.outer(self.tau, ws)))
 
 
 def line_rss(tau: np.ndarray, z: np.ndarray, half: float, w_air: float, w_nut: float,
@@ -436,7 +561,8 @@ def complex_peaks(tau: np.ndarray, z: np.ndarray, half: float, w_lo: float, w_hi
     step = 2.0 * np.pi / (2.0 * half * oversample)
     mags = np.arange(w_lo, w_hi + step, step)
     freqs = np.concatenate([-mags[::-1], mags])
-    power = np.abs(np.exp(-1j * np.outer(freqs, tau)) @ zd) ** 2
+    power = np.concatenate([_dft_power(tau, zd, -float(mags[-1]), step, mags.size),
+                            _dft_power(tau, zd, float(mags[0]), step, mags.size)])
     order = np.argsort(power)[::-1]
     sep = 2.0 * np.pi / (2.0 * half)
     out: list[float] = []
@@ -448,3 +574,17 @@ def complex_peaks(tau: np.ndarray, z: np.ndarray, half: float, w_lo: float, w_hi
         if len(out) >= n_peaks:
             break
     return out
+
+
+def _dft_power(tau: np.ndarray, z: np.ndarray, f0: float, step: float, n_f: int) -> np.ndarray:
+    """|sum_t z(t) exp(-i f tau_t)|^2 at f = f0 + k step, k < n_f.
+
+    The grid is split as k = j m + l, so exp(-i f tau) = exp(-i (f0 + j m step) tau)
+    exp(-i l step tau): (J + m) n exponentials and one matrix product instead of
+    n_f n exponentials.
+    """
+    m = max(math.ceil(math.sqrt(n_f)), 1)
+    n_j = -(-n_f // m)
+    coarse = np.exp(-1j * np.multiply.outer(f0 + step * m * np.arange(n_j), tau)) * z
+    fine = np.exp(-1j * np.multiply.outer(step * np.arange(m), tau))
+    return (np.abs(coarse @ fine.T) ** 2).ravel()[:n_f]

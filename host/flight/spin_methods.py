@@ -18,9 +18,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from host.flight.spin_fit import (
+    LineFit,
     LineModel,
     LinePart,
     _ar1_inflation,
@@ -32,6 +32,7 @@ from host.flight.spin_fit import (
     _weighted_mean,
     complex_peaks,
     line_rss,
+    minimize_bounded,
     nyquist_rad_s,
     phase_slope,
     two_line_components,
@@ -121,7 +122,7 @@ def _ratio_grid(inertia_ratio: float, inertia_ratio_sigma: float) -> np.ndarray:
     return np.unique(inertia_ratio + s * np.linspace(-2.0, 2.0, 9))
 
 
-def _refine_spin(tau, z, half, guess, k, nyq, lo, hi):
+def _refine_spin(lf: LineFit, guess, k, lo, hi):
     """Spin (signed) minimising the line model's rss within +-3 % of ``guess`` and [lo, hi]."""
     a, b = sorted((0.97 * guess, 1.03 * guess))
     if guess > 0:
@@ -130,28 +131,25 @@ def _refine_spin(tau, z, half, guess, k, nyq, lo, hi):
         a, b = max(a, -hi), min(b, -lo)
     if not b > a:
         return None
-    sol = minimize_scalar(lambda s: line_rss(tau, z, half, -s, k * s, nyq)[0], bounds=(a, b),
-                          method="bounded", options={"xatol": 2e-5 * abs(guess)})
-    s = float(sol.x)
-    return s, line_rss(tau, z, half, -s, k * s, nyq)[0], k
+    s, rss = minimize_bounded(lambda s: lf.rss(-s, k * s), a, b, 2e-5 * abs(guess))
+    return float(s), rss, k
 
 
-def _with_ratio(tau, z, half, fit, ks, nyq, lo, hi):
+def _with_ratio(lf: LineFit, fit, ks, lo, hi):
     """One fit with its wobble-line factor chosen from the prior's grid ``ks``, s refined."""
     s, rss, k = fit
-    rss_k = [line_rss(tau, z, half, -s, kk * s, nyq)[0] for kk in ks]
+    rss_k = [lf.rss(-s, kk * s) for kk in ks]
     kb = float(ks[int(np.argmin(rss_k))])
     if kb != k:
-        out = _refine_spin(tau, z, half, s, kb, nyq, lo, hi)
+        out = _refine_spin(lf, s, kb, lo, hi)
         if out is not None and out[1] < rss:
             return out
     return s, rss, k
 
 
-def _best_of_sign(tau, z, half, fits, ks, nyq, lo, hi):
+def _best_of_sign(lf: LineFit, fits, ks, lo, hi):
     """The best fit of one sign, each candidate's wobble-line factor fitted first."""
-    return min((_with_ratio(tau, z, half, f, ks, nyq, lo, hi) for f in fits),
-               key=lambda f: f[1])
+    return min((_with_ratio(lf, f, ks, lo, hi) for f in fits), key=lambda f: f[1])
 
 
 def _accel_piece(t, z, low, top, ks, k0, decisive_chi2):
@@ -169,18 +167,19 @@ def _accel_piece(t, z, low, top, ks, k0, decisive_chi2):
     tau = t - t_ref
     nyq = nyquist_rad_s(t)
     peaks = complex_peaks(tau, z, half, low * min(float(ks.min()), 1.0), top)
+    lf = LineFit(tau, z, half, nyq)
     fits = []
     for w in peaks:
         for g in (-w, w / k0):
             if low * 0.97 <= abs(g) <= top * 1.03:
-                out = _refine_spin(tau, z, half, g, k0, nyq, low, top)
+                out = _refine_spin(lf, g, k0, low, top)
                 if out is not None:
                     fits.append(out)
     if not fits:
         return "no line in the search range"
     pos = [f for f in fits if f[0] > 0]
     neg = [f for f in fits if f[0] < 0]
-    best = [_best_of_sign(tau, z, half, fs, ks, nyq, low, top) for fs in (pos, neg) if fs]
+    best = [_best_of_sign(lf, fs, ks, low, top) for fs in (pos, neg) if fs]
     best.sort(key=lambda f: f[1])
     details = [_line_details(tau, z, half, f, nyq, n, t_ref) for f in best]
     if any(d is None for d in details):

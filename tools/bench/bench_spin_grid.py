@@ -31,6 +31,7 @@ release against the true |wxy|(0), and the estimation time per flight.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -178,9 +179,20 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=600, help="throws")
     ap.add_argument("--seed0", type=int, default=0)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--dump", metavar="FILE", help="also write the rows as JSON (for --report)")
+    ap.add_argument("--report", metavar="FILE", nargs="+",
+                    help="report the rows of earlier --dump runs together, run nothing")
     args = ap.parse_args(argv)
+    if args.report:
+        rows = []
+        for f in args.report:
+            with open(f) as fh:
+                rows += [dict(r, rejected=tuple(r["rejected"])) for r in json.load(fh)]
+        report(rows, math.nan, 0)
+        return 0
     seeds = range(args.seed0, args.seed0 + args.n)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     with np.errstate(all="ignore"):
         if args.workers > 1:
             with ProcessPoolExecutor(args.workers) as ex:
@@ -188,6 +200,11 @@ def main(argv=None) -> int:
         else:
             rows = [one(s) for s in seeds]
     report(rows, time.perf_counter() - t0, args.workers)
+    if args.workers <= 1:
+        print(f"CPU {time.process_time() - c0:.1f} s (this process)")
+    if args.dump:
+        with open(args.dump, "w") as fh:
+            json.dump(rows, fh)
     return 0
 
 
