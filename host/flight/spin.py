@@ -32,10 +32,11 @@ from __future__ import annotations
 import itertools
 import logging
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from host.flight.signal_model import Reading, SignalModel, from_gyro_z
 from host.flight.spin_fit import (
     MAX_PHASE_RMS_RAD,
     MIN_INLIERS,
@@ -65,6 +66,7 @@ from host.flight.spin_methods import (
     spin_from_gyro_phase,
     spin_from_gyro_z,
     spin_from_mag_phase,
+    transverse_offset,
 )
 from host.recording import Recording
 
@@ -133,6 +135,7 @@ class SpinResult:
     decay_1_s: float = float("nan")  # relative spin decay used for the extrapolation
     inertia_ratio_measured: float = float("nan")   # 1 + nutation slope / spin (see below)
     inertia_ratio_sigma: float = float("nan")
+    signal_model: SignalModel | None = field(default=None, compare=False, repr=False)
 
     def value(self, method: str) -> float:
         e = self.estimates.get(method)
@@ -161,22 +164,8 @@ def _subset_score(pool: list, c: tuple) -> tuple[float, float]:
     return (chi2 if len(c) > 1 else 0.0), sigma
 
 
-def _clip_constraint(estimates: dict) -> tuple[float, float]:
-    """(sign, lower bound of |spin|) from a clipped gz; (0, 0) when gz is not clipped."""
-    gz = estimates.get("gyro_z")
-    if gz is None or gz.valid or not gz.diagnostics.get("saturated"):
-        return 0.0, 0.0
-    return float(gz.diagnostics.get("clip_sign", 0.0)), float(gz.diagnostics.get("clip_level_rad_s",
-                                                                               0.0))
-
-
-def _respects(e: SpinEstimate, sign: float, bound: float, k_sigma: float) -> bool:
-    if sign and e.spin_rad_s * sign < 0:
-        return False
-    return not (bound and abs(e.spin_rad_s) < bound - k_sigma * e.sigma_rad_s)
-
-
-def combine(estimates: dict, k_sigma: float = 3.0) -> SpinResult:
+def combine(estimates: dict, k_sigma: float = 3.0,
+            model: SignalModel | None = None) -> SpinResult:
     """The largest consistent subset of the valid estimates, inverse-variance weighted.
 
     A clipped gz gives the sign and a lower bound of |spin| (its clip level):
@@ -185,15 +174,17 @@ def combine(estimates: dict, k_sigma: float = 3.0) -> SpinResult:
     the clipped gz (or a valid gz) supports is taken; if subsets of both signs
     remain and nothing decides between them, the sign is "unknown". Only
     "ambiguous"-signed estimates (their own reading undecided) cannot decide
-    a sign alone either.
+    a sign alone either. The sign and the bound are the flight's
+    :class:`SignalModel`'s (built from gz when not given).
     """
     nan = float("nan")
+    if model is None:
+        model = from_gyro_z(estimates.get("gyro_z"), DEFAULT_INERTIA_RATIO,
+                            DEFAULT_INERTIA_RATIO_SIGMA)
     valid = [e for e in estimates.values() if e.valid and np.isfinite(e.sigma_rad_s)]
-    sign_c, bound = _clip_constraint(estimates)
-    constraint = ""
-    if sign_c:
-        constraint = f"gz clipped {'+' if sign_c > 0 else '-'}{bound:.2f} rad/s"
-    rejected = [e.method for e in valid if not _respects(e, sign_c, bound, k_sigma)]
+    constraint = model.constraint
+    rejected = [e.method for e in valid
+                if not model.allows(e.spin_rad_s, e.sigma_rad_s, k_sigma)]
     pool = [e for e in valid if e.method not in rejected]
     subsets = _subsets(pool, k_sigma)
     gz = estimates.get("gyro_z")
@@ -208,7 +199,7 @@ def combine(estimates: dict, k_sigma: float = 3.0) -> SpinResult:
         # (a tie of single estimates: the most precise)
         used = min(subsets, key=lambda c: _subset_score(pool, c))
     chosen = [pool[i] for i in used]
-    decided = bool(chosen) and (bool(sign_c) or gz_ok or any(
+    decided = bool(chosen) and (bool(model.sign) or gz_ok or any(
         e.diagnostics.get("reading") != "ambiguous" for e in chosen))
     rejected += [e.method for e in pool if all(e is not c for c in chosen)]
     mag = nan
@@ -236,7 +227,8 @@ def combine(estimates: dict, k_sigma: float = 3.0) -> SpinResult:
         pull = (imean - gz.spin_rad_s) / math.hypot(isig, gz.sigma_rad_s)
     return SpinResult(estimates, mean, sigma, disagree, chi2, imean, isig, pull,
                       rejected=tuple(sorted(set(rejected), key=list(estimates).index)),
-                      spin_sign=spin_sign, magnitude_rad_s=mag, constraint=constraint)
+                      spin_sign=spin_sign, magnitude_rad_s=mag, constraint=constraint,
+                      signal_model=model)
 
 
 def with_time_uncertainty(e: SpinEstimate, rel: float) -> SpinEstimate:
@@ -247,71 +239,101 @@ def with_time_uncertainty(e: SpinEstimate, rel: float) -> SpinEstimate:
     return SpinEstimate(e.method, e.spin_rad_s, sigma, True, e.reason, e.diagnostics)
 
 
-def _settle_accel(acc: SpinEstimate, est: dict) -> SpinEstimate:
-    """Pick the sign of an accelerometer estimate whose own line fit could not (I3/I1 near 2).
+def _options(est: dict, ratio: float, ratio_sigma: float) -> dict:
+    """Every valid estimator's possible readings (:class:`Reading`) for the joint assignment."""
+    out: dict = {}
+    acc = est.get("accel_fit")
+    if acc is not None and acc.valid:
+        d = acc.diagnostics
+        main = Reading(acc.method, "air", acc.spin_rad_s, acc.sigma_rad_s)
+        out[acc.method] = [main]
+        if d.get("reading") == "ambiguous" and "alternative_spin_rad_s" in d:
+            alt = float(d["alternative_spin_rad_s"])
+            sigma = math.hypot(acc.sigma_rad_s, abs(abs(alt) - abs(acc.spin_rad_s)))
+            # the fit's own preference: its sign chi2 summed over the pieces
+            out[acc.method].append(Reading(acc.method, "air, other reading", alt, sigma,
+                                           abs(float(d.get("sign_chi2", 0.0)))))
+    gp = est.get("gyro_phase")
+    if gp is not None and gp.valid:
+        d = gp.diagnostics
+        label = str(d.get("reading", ""))
+        if label == "ambiguous" and "precession_spin_rad_s" in d:
+            dchi2 = float(d.get("dchi2", 0.0))
+            out[gp.method] = [
+                Reading(gp.method, "nutation", gp.spin_rad_s, gp.sigma_rad_s, max(dchi2, 0.0)),
+                Reading(gp.method, "precession", float(d["precession_spin_rad_s"]),
+                        _precession_sigma(gp, ratio_sigma, ratio), max(-dchi2, 0.0))]
+        else:
+            out[gp.method] = [Reading(gp.method, label, gp.spin_rad_s, gp.sigma_rad_s)]
+    mp = est.get("mag_phase")
+    if mp is not None and mp.valid:
+        out[mp.method] = [Reading(mp.method, "field", mp.spin_rad_s, mp.sigma_rad_s)]
+    return out
 
-    The air and wobble lines mirror each other then; the reading nearer the
-    combination of the other valid, decisive estimators is kept and the note
-    says so. Without such a reference it stays ambiguous (the combination
-    will not let it decide a sign alone).
-    """
-    d = acc.diagnostics
-    if not acc.valid or d.get("reading") != "ambiguous" or "alternative_spin_rad_s" not in d:
-        return acc
-    others = [e for k, e in est.items() if k != acc.method and e.valid
-              and e.diagnostics.get("reading") != "ambiguous"]
-    if not others:
-        return acc
-    ref, _, _ = _weighted_mean([e.spin_rad_s for e in others], [e.sigma_rad_s for e in others])
-    alt = float(d["alternative_spin_rad_s"])
-    names = "/".join(e.method for e in others)
-    d = dict(d, reading="by agreement")
-    if abs(alt - ref) < abs(acc.spin_rad_s - ref):
-        sigma = math.hypot(acc.sigma_rad_s, abs(abs(alt) - abs(acc.spin_rad_s)))
-        return SpinEstimate(acc.method, alt, sigma, True,
-                            f"sign chosen by agreement with {names}", d)
-    return SpinEstimate(acc.method, acc.spin_rad_s, acc.sigma_rad_s, True,
-                        f"sign chosen by agreement with {names}", d)
 
-
-def _settle_reading(gp: SpinEstimate, est: dict, ratio_sigma: float,
-                    ratio: float) -> SpinEstimate:
-    """Pick the nutation or precession reading of an ambiguous gyro phase by the others.
-
-    The reference is the combination of the other valid estimators; the
-    reading closer to it is kept and the note says so (the estimate is then
-    not independent of them). Without a reference the nutation reading stays.
-    """
+def _precession_sigma(gp: SpinEstimate, ratio_sigma: float, ratio: float) -> float:
+    """Sigma of an ambiguous gyro phase read as the precession line (no I3/I1 in it)."""
     d = gp.diagnostics
-    if not gp.valid or d.get("reading") != "ambiguous" or "precession_spin_rad_s" not in d:
-        return gp
-    others = [e for k, e in est.items() if k != "gyro_phase" and e.valid]
-    if not others:
-        return gp
-    ref, ref_sigma, _ = _weighted_mean([e.spin_rad_s for e in others],
-                                       [e.sigma_rad_s for e in others])
-    nut, pre = d["nutation_spin_rad_s"], d["precession_spin_rad_s"]
-    names = "/".join(e.method for e in others)
-    d = dict(d)
-    tol = max(4.0 * math.hypot(gp.sigma_rad_s, ref_sigma), 0.03 * abs(ref))
+    pre = float(d["precession_spin_rad_s"])
+    # the precession line does not involve I3/I1; its phase sigma is the statistical
+    # part of the nutation reading's, scaled by (I3/I1 - 1)
+    k = ratio - 1.0
+    stat = math.sqrt(max(gp.sigma_rad_s**2 - (gp.spin_rad_s * ratio_sigma / k) ** 2, 0.0))
+    sigma = max(stat * k, float(d.get("precession_sigma_rad_s", 0.0)), 1e-6)
+    return math.hypot(sigma, SYSTEMATIC_REL["gyro_phase_precession"] * pre)
+
+
+def _joint_readings(model: SignalModel, est: dict, ratio: float, ratio_sigma: float,
+                    k_sigma: float) -> tuple[SignalModel, dict]:
+    """Every ambiguous estimator's reading chosen jointly by the flight's signal model.
+
+    The accelerometer's (air line at -spin, or its other reading) and the gyro
+    phase's (nutation or precession line) are assigned together with the
+    magnetometer and gz (:meth:`SignalModel.assign`). An estimator whose
+    reading the joint choice settles says with which estimators; when the
+    choice is not decisive it stays "ambiguous" (alone it cannot give the
+    combination a sign). A gyro phase whose chosen reading is still far from
+    the others is invalid ("neither").
+    """
+    options = _options(est, ratio, ratio_sigma)
+    model, chosen = model.assign(options, k_sigma)
+    out = dict(est)
+    for m, r in chosen.items():
+        e = est[m]
+        if len(options.get(m, ())) < 2:
+            continue
+        others = [o for o in chosen if o != m]
+        names = "/".join(others + (["gyro_z"] if np.isfinite(model.gz_rad_s) else []))
+        if not names:
+            continue          # nothing else measured the spin: the estimator's own reading
+        d = dict(e.diagnostics)
+        if m == "gyro_phase":
+            out[m] = _gyro_reading(e, d, r, model, chosen, names)
+        else:
+            d["reading"] = "by agreement" if model.decisive else "ambiguous"
+            out[m] = SpinEstimate(m, r.spin_rad_s, r.sigma_rad_s, True,
+                                  f"sign chosen jointly with {names}", d)
+    return model, out
+
+
+def _gyro_reading(e: SpinEstimate, d: dict, r: Reading, model: SignalModel, chosen: dict,
+                  names: str) -> SpinEstimate:
+    v = [x.spin_rad_s for k, x in chosen.items() if k != e.method]
+    s = [x.sigma_rad_s for k, x in chosen.items() if k != e.method]
+    if np.isfinite(model.gz_rad_s):
+        v.append(model.gz_rad_s)
+        s.append(model.gz_sigma_rad_s)
+    ref, ref_sigma, _ = _weighted_mean(v, s)
+    nut, pre = float(d["nutation_spin_rad_s"]), float(d["precession_spin_rad_s"])
+    tol = max(4.0 * math.hypot(e.sigma_rad_s, ref_sigma), 0.03 * abs(ref))
     if min(abs(nut - ref), abs(pre - ref)) > tol:
         d["reading"] = "neither"
-        return SpinEstimate(gp.method, float("nan"), float("nan"), False,
+        return SpinEstimate(e.method, float("nan"), float("nan"), False,
                             f"one line only, and neither reading ({nut:.2f} or {pre:.2f} rad/s)"
                             f" agrees with {names}", d)
-    if abs(pre - ref) < abs(nut - ref):
-        d["reading"] = "precession (by agreement)"
-        # the precession line does not involve I3/I1; its phase sigma is the statistical
-        # part of the nutation reading's, scaled by (I3/I1 - 1)
-        k = ratio - 1.0
-        stat = math.sqrt(max(gp.sigma_rad_s**2 - (gp.spin_rad_s * ratio_sigma / k) ** 2, 0.0))
-        sigma = max(stat * k, float(d.get("precession_sigma_rad_s", 0.0)), 1e-6)
-        sigma = math.hypot(sigma, SYSTEMATIC_REL["gyro_phase_precession"] * pre)
-        return SpinEstimate(gp.method, pre, sigma, True,
-                            f"precession line, chosen by agreement with {names}", d)
-    d["reading"] = "nutation (by agreement)"
-    return SpinEstimate(gp.method, gp.spin_rad_s, gp.sigma_rad_s, True,
-                        f"nutation line, chosen by agreement with {names}", d)
+    d["reading"] = f"{r.label} (by agreement)"
+    return SpinEstimate(e.method, r.spin_rad_s, r.sigma_rad_s, True,
+                        f"{r.label} line, chosen jointly with {names}", d)
 
 
 def failed(reason: str) -> SpinResult:
@@ -336,21 +358,28 @@ def estimate_spin(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
     the combined spin is also extrapolated to the release
     (:func:`spin_at_release`).
     """
+    gz = spin_from_gyro_z(rec)
+    use = ~(rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1])
+    z_xy = rec.gyro_rad_s[:, 0] + 1j * rec.gyro_rad_s[:, 1]
+    offset = (transverse_offset(rec.t_s, z_xy, use & np.isfinite(z_xy)) if rec.n
+              else np.zeros(0, dtype=complex))
+    model = from_gyro_z(gz, inertia_ratio, inertia_ratio_sigma,
+                        complex(np.mean(offset)) if offset.size else 0j)
     est = {
-        "accel_fit": spin_from_accel(rec, omega_min=min_spin_rad_s, inertia_ratio=inertia_ratio,
-                                     inertia_ratio_sigma=inertia_ratio_sigma),
-        "gyro_phase": spin_from_gyro_phase(rec, inertia_ratio, inertia_ratio_sigma),
-        "mag_phase": spin_from_mag_phase(rec, inertia_ratio=inertia_ratio),
-        "gyro_z": spin_from_gyro_z(rec),
+        "accel_fit": spin_from_accel(rec, omega_min=min_spin_rad_s,
+                                     inertia_ratio=model.inertia_ratio,
+                                     inertia_ratio_sigma=model.inertia_ratio_sigma),
+        "gyro_phase": spin_from_gyro_phase(rec, model.inertia_ratio, model.inertia_ratio_sigma,
+                                           offset=offset),
+        "mag_phase": spin_from_mag_phase(rec, inertia_ratio=model.inertia_ratio),
+        "gyro_z": gz,
     }
-    est["gyro_phase"] = _settle_reading(est["gyro_phase"], est, inertia_ratio_sigma,
-                                        inertia_ratio)
-    est["accel_fit"] = _settle_accel(est["accel_fit"], est)
     for m in ("accel_fit", "gyro_phase", "mag_phase"):
         est[m] = with_time_uncertainty(est[m], time_sigma_rel)
+    model, est = _joint_readings(model, est, inertia_ratio, inertia_ratio_sigma, k_sigma)
     for e in est.values():
         log.debug("%s: spin %s +- %s (%s)", e.method, e.spin_rad_s, e.sigma_rad_s, e.reason)
-    res = combine(est, k_sigma)
+    res = combine(est, k_sigma, model)
     res = _with_measured_ratio(res)
     if release_s is not None and rec.n:
         res = spin_at_release(res, rec, release_s)
@@ -383,7 +412,9 @@ def _with_measured_ratio(res: SpinResult) -> SpinResult:
     ratio = 1.0 + slope / ref
     sigma = abs(slope / ref) * math.hypot(slope_sigma / slope if slope else math.inf,
                                           ref_sigma / ref)
-    return replace(res, inertia_ratio_measured=ratio, inertia_ratio_sigma=sigma)
+    model = res.signal_model.with_measured_ratio(ratio, sigma) if res.signal_model else None
+    return replace(res, inertia_ratio_measured=ratio, inertia_ratio_sigma=sigma,
+                   signal_model=model)
 
 
 #: relative spin decay (1/s) assumed when the window cannot measure it, and its sigma:

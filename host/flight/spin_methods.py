@@ -344,7 +344,8 @@ def spin_from_accel(rec: Recording, omega_min: float = DEFAULT_MIN_SPIN_RAD_S,
 def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
                          inertia_ratio_sigma: float = DEFAULT_INERTIA_RATIO_SIGMA,
                          min_wxy_rad_s: float = 0.3, rel_threshold: float = 0.25,
-                         max_gap: int = 3, decisive_chi2: float = 25.0) -> SpinEstimate:
+                         max_gap: int = 3, decisive_chi2: float = 25.0,
+                         offset: np.ndarray | None = None) -> SpinEstimate:
     """Estimator 2: the wobble vector's phase rate, read as nutation or as precession.
 
     The seed's method: the unwrapped phase of (wx, wy) over the samples where
@@ -361,16 +362,25 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
     wins. Otherwise the estimate keeps the nutation reading and is marked
     ``ambiguous`` (diagnostics hold both), for :func:`estimate_spin` to settle
     by the other estimators.
+
+    The slowly changing transverse offset (a tilted gyro z axis reads
+    ``w3 sin(tilt)`` there; :func:`transverse_offset`, or ``offset`` per
+    sample when given) is taken off first; the phase rate is the median over
+    pieces of ``PHASE_PIECE_S`` (:func:`_phase_pieces`), its sigma from their
+    scatter, so a stretch where the phase follows another line is outvoted.
     """
     m = "gyro_phase"
     if not inertia_ratio > 1.0:
         raise ValueError(f"inertia ratio I3/I1 must be > 1 for a disc, got {inertia_ratio}")
     if rec.n < 8:
         return _invalid(m, f"too few samples ({rec.n})")
-    wx, wy = rec.gyro_rad_s[:, 0], rec.gyro_rad_s[:, 1]
+    clipped = rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]
+    z_raw = rec.gyro_rad_s[:, 0] + 1j * rec.gyro_rad_s[:, 1]
+    if offset is None:
+        offset = transverse_offset(rec.t_s, z_raw, ~clipped & np.isfinite(z_raw))
+    wx, wy = (z_raw - offset).real, (z_raw - offset).imag
     amp = np.hypot(wx, wy)
     thr = max(min_wxy_rad_s, rel_threshold * float(np.percentile(amp, 90)))
-    clipped = rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]
     above = (amp > thr) & ~clipped
     runs = _runs(above, max_gap)
     if not runs:
@@ -384,11 +394,27 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
         return _invalid(m, f"wobble too small (|wxy| > {thr:.2f} rad/s in only "
                            f"{int(np.count_nonzero(mask))} consecutive samples)", threshold=thr)
     k = inertia_ratio - 1.0
-    p = fit["slope"]
     nyq = nyquist_rad_s(rec.t_s)
     notes = []
     diag = dict(fit, threshold=thr, inertia_ratio=inertia_ratio, mask=mask,
-                span_s=(float(rec.t_s[a]), float(rec.t_s[b - 1])))
+                span_s=(float(rec.t_s[a]), float(rec.t_s[b - 1])),
+                offset_rad_s=complex(np.mean(offset)))
+    pieces = _phase_pieces(rec.t_s, wx, wy, above)
+    diag["piece_slopes"] = [q[0] for q in pieces]
+    if len(pieces) >= 2:
+        pos = sum(1 for q in pieces if q[0] > 0)
+        if min(pos, len(pieces) - pos) > 0.25 * len(pieces):
+            return _invalid(m, f"phase turns both ways ({pos} of {len(pieces)} pieces "
+                               "counter-clockwise): no one line", **diag)
+        sense = 1.0 if 2 * pos > len(pieces) else -1.0
+        pieces = [q for q in pieces if q[0] * sense > 0]
+        # the phase rate over the whole window, piece by piece: a stretch where the phase
+        # follows another line (a transient after the release, two lines beating) is
+        # outvoted, and the pieces' scatter enters the sigma
+        p, p_sigma = _robust_rate(pieces)
+        diag.update(slope=p, sigma=p_sigma, whole_stretch_slope=fit["slope"])
+        fit = dict(fit, slope=p, sigma=p_sigma)
+    p = fit["slope"]
     if abs(p) > MAX_NYQUIST_FRACTION_GYRO * nyq:
         return SpinEstimate(m, float("nan"), float("nan"), False,
                             f"phase at the Nyquist rate ({abs(p):.1f} of {nyq:.1f} rad/s)", diag)
@@ -430,12 +456,82 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
         notes.append("phase follows the precession line")
     else:
         sigma = math.hypot(sigma_stat, spin * inertia_ratio_sigma / k)
-        bad = _phase_quality(fit)
+        # every piece passed the quality test on its own
+        bad = "" if len(pieces) >= 2 else _phase_quality(fit)
     if bad:
         return SpinEstimate(m, float("nan"), float("nan"), False, "; ".join([bad, *notes]), diag)
-    if b - a < 0.5 * rec.n and reading != "precession":
+    if len(pieces) < 2 and b - a < 0.5 * rec.n and reading != "precession":
         notes.append(f"wobble phase over {rec.t_s[b - 1] - rec.t_s[a]:.2f} s of the flight")
     return SpinEstimate(m, spin, sigma, True, "; ".join(notes), diag)
+
+
+#: length (s) of the pieces the wobble phase rate is measured over (overlapping by half)
+PHASE_PIECE_S = 0.5
+
+
+def transverse_offset(t_s: np.ndarray, z: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """The slowly changing part ``c0 + c1 u`` of the body-frame transverse rate wx + i wy.
+
+    A gyro z axis tilted by delta from the disc's axis (the mount, the chip's
+    cross-axis sensitivity) reads ``w3 sin(delta)`` as a constant transverse
+    rate: 0.2-0.45 rad/s on the flatball throws (0.2-0.45 degrees), as large as
+    their wobble, which then winds unevenly round the offset (phase "not smooth",
+    or biased by up to 25 %). Fitted jointly with the two strongest lines of z
+    (each with a linearly changing amplitude), so the wobble's own incomplete
+    turns do not leak into it. Zero when there are too few samples.
+    """
+    t = np.asarray(t_s, dtype=float)
+    zero = np.zeros(t.size, dtype=complex)
+    if np.count_nonzero(use) < 24:
+        return zero
+    tu, zu = t[use], z[use]
+    tm = 0.5 * (tu[0] + tu[-1])
+    half = max(0.5 * float(tu[-1] - tu[0]), 1e-9)
+    nyq = nyquist_rad_s(tu)
+    if not np.isfinite(nyq):
+        return zero
+    lo = min(3.0 * np.pi / (2.0 * half), 0.5 * nyq)
+    # the lines' frequencies roughly (their amplitudes may drift): a coarse search
+    lines = complex_peaks(tu - tm, zu, half, lo, min(0.98 * nyq, MAX_SPIN_RAD_S), oversample=3)
+    u = (tu - tm) / half
+    cols = [np.ones_like(u), u]
+    for w in lines:
+        e = np.exp(1j * w * (tu - tm))
+        cols += [e, u * e]
+    coef, *_ = np.linalg.lstsq(np.column_stack(cols).astype(complex), zu, rcond=None)
+    return coef[0] + coef[1] * (t - tm) / half
+
+
+def _phase_pieces(t: np.ndarray, wx: np.ndarray, wy: np.ndarray,
+                  above: np.ndarray) -> list[tuple[float, float, float]]:
+    """(slope, sigma, t_mid) of the phase over pieces of PHASE_PIECE_S that fit cleanly."""
+    piece_s = max(PHASE_PIECE_S, 16.0 * float(np.median(np.diff(t))) if t.size > 1 else 0.0)
+    bounds = _piece_bounds(t, piece_s)
+    if len(bounds) < 2:
+        return []
+    out = []
+    for i, j in bounds:
+        mk = above[i:j]
+        if np.count_nonzero(mk) < max(12, 0.6 * (j - i)):
+            continue
+        f = phase_slope(t[i:j], wx[i:j], wy[i:j], mk, quadratic=False)
+        if f is None or _phase_quality(f) or not np.isfinite(f["sigma"]):
+            continue
+        if abs(f["slope"]) * float(t[j - 1] - t[i]) < np.pi:
+            continue            # less than half a turn: the vector does not turn here
+        out.append((float(f["slope"]), float(f["sigma"]), 0.5 * float(t[i] + t[j - 1])))
+    return out
+
+
+def _robust_rate(pieces: list[tuple[float, float, float]]) -> tuple[float, float]:
+    """Median of the pieces' rates; sigma from their scatter (pieces overlap by half)."""
+    v = np.array([q[0] for q in pieces])
+    sig = np.array([q[1] for q in pieces])
+    med = float(np.median(v))
+    stat = float(np.median(sig)) / math.sqrt(max(0.5 * v.size, 1.0))
+    spread = 1.4826 * float(np.median(np.abs(v - med)))
+    # the median's sigma: 1.25 x the mean's for a normal scatter
+    return med, 1.25 * max(stat, spread / math.sqrt(max(0.5 * v.size, 1.0)))
 
 
 def spin_from_mag_phase(rec: Recording, min_ratio: float = 0.2,

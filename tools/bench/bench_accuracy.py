@@ -110,8 +110,10 @@ def _one(job) -> dict:
             row["release"] = fr.spin.spin_release_rad_s
             row["wobble"] = fr.wobble.release_rad_s
             row["wobble_start"] = fr.wobble.start_rad_s
+            row["combined_sigma"] = fr.spin.sigma_rad_s
             for m in METHODS:
                 row[m] = fr.spin.estimates[m].spin_rad_s
+                row[f"{m}_sigma"] = fr.spin.estimates[m].sigma_rad_s
         rows.append(row)
     return {"rows": rows, "false": len(det) - len(used), "t_ingest": t_ingest}
 
@@ -136,6 +138,22 @@ def _fmt(e, n_all):
     if len(e) == 0:
         return f"{'-':>7} {'-':>7} {'-':>8} {0:>4}/{n_all:<4}"
     return f"{np.median(e):7.3f} {_pct(e, 95):7.3f} {e.max():8.2f} {len(e):>4}/{n_all:<4}"
+
+
+def _sigma_honesty(found: list) -> None:
+    """Per estimator: |error|/sigma <= 3 share of its valid estimates, and wrong signs."""
+    print("sigma honesty (error against the true mean spin; valid estimates only)")
+    print(f"  {'estimator':<11} {'valid':>6} {'pull<=3':>8} {'pull p95':>9} {'wrong sign':>10}")
+    for key in ("combined", *METHODS):
+        v = [(r[key], r.get(f"{key}_sigma", math.nan), r["true_spin"]) for r in found
+             if np.isfinite(r.get(key, math.nan)) and np.isfinite(r.get(f"{key}_sigma", math.nan))]
+        if not v:
+            continue
+        pull = np.array([abs(a - t) / s for a, s, t in v])
+        wrong = sum(1 for a, _, t in v if a * t < 0)
+        print(f"  {key:<11} {len(v):>6} {np.mean(pull <= 3) * 100:7.1f}% {_pct(pull, 95):9.2f} "
+              f"{wrong:>10}")
+    print()
 
 
 def _release_and_wobble(found: list, rows: list) -> None:
@@ -247,6 +265,7 @@ def main(argv=None) -> int:
             print(f"    {rate:>9.0f} " + " ".join(cells))
     print()
     _release_and_wobble(found, rows)
+    _sigma_honesty(found)
     target = [r for r in found if r["rate"] == 40.0 and r["duration"] >= 1.0]
     e = _err(target, "combined")
     med = float(np.median(e)) if len(e) else math.nan
