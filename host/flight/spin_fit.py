@@ -406,6 +406,18 @@ class ProjectedLS:
         self.q, _ = np.linalg.qr(np.asarray(base, dtype=float))
         self.zp = z - self.q @ (self.q.T @ z)
 
+    def rss_many(self, e: np.ndarray) -> np.ndarray:
+        """:meth:`rss` for a stack of column sets ``e`` (k x n x m), in one batched solve."""
+        ep = e - np.einsum("ip,kpm->kim", self.q, np.einsum("ip,kim->kpm", self.q, e))
+        g = np.einsum("kim,kin->kmn", ep.conj(), ep)
+        rhs = np.einsum("kim,i->km", ep.conj(), self.zp)
+        try:
+            c = np.linalg.solve(g, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            return np.array([self.rss(x) for x in e])
+        r = self.zp[None, :] - np.einsum("kim,km->ki", ep, c)
+        return np.einsum("ki,ki->k", r.conj(), r).real
+
     def rss(self, e: np.ndarray) -> float:
         """Residual sum of squares of z on the columns ``e`` (n x m) and the baseline."""
         ep = e - self.q @ (self.q.T @ e)
@@ -536,6 +548,17 @@ class LineFit:
     def rss(self, w_air: float, w_nut: float) -> float:
         ws = np.asarray(_line_freqs(self.half, w_air, w_nut, self.nyq))
         return self.ls.rss(np.exp(1j * np.multiply.outer(self.tau, ws)))
+
+    def rss_many(self, pairs: list[tuple[float, float]]) -> np.ndarray:
+        """:meth:`rss` for many (w_air, w_nut), batched by the number of line columns."""
+        freqs = [_line_freqs(self.half, a, b, self.nyq) for a, b in pairs]
+        out = np.empty(len(pairs))
+        for m in {len(f) for f in freqs}:
+            idx = [i for i, f in enumerate(freqs) if len(f) == m]
+            ws = np.array([freqs[i] for i in idx])                      # k x m
+            e = np.exp(1j * self.tau[None, :, None] * ws[:, None, :])  # k x n x m
+            out[idx] = self.ls.rss_many(e)
+        return out
 
 
 def line_rss(tau: np.ndarray, z: np.ndarray, half: float, w_air: float, w_nut: float,

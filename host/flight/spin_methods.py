@@ -138,7 +138,7 @@ def _refine_spin(lf: LineFit, guess, k, lo, hi):
 def _with_ratio(lf: LineFit, fit, ks, lo, hi):
     """One fit with its wobble-line factor chosen from the prior's grid ``ks``, s refined."""
     s, rss, k = fit
-    rss_k = [lf.rss(-s, kk * s) for kk in ks]
+    rss_k = lf.rss_many([(-s, kk * s) for kk in ks])
     kb = float(ks[int(np.argmin(rss_k))])
     if kb != k:
         out = _refine_spin(lf, s, kb, lo, hi)

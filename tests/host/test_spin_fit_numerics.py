@@ -48,6 +48,8 @@ def test_line_fit_rss_equals_the_full_least_squares():
     for s in (-50.0, -49.0, 48.0, 30.0, 120.0):   # 120: the wobble line aliased
         full = line_rss(tau, z, half, -s, 0.93 * s, nyq)[0]
         assert lf.rss(-s, 0.93 * s) == pytest.approx(full, rel=1e-9)
+    pairs = [(-s, k * s) for s in (-50.0, 48.0, 120.0) for k in (0.85, 0.93, 1.05)]
+    np.testing.assert_allclose(lf.rss_many(pairs), [lf.rss(a, b) for a, b in pairs], rtol=1e-9)
 
 
 def test_two_line_fit_rss_equals_the_full_least_squares():

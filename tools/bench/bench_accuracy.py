@@ -111,6 +111,13 @@ def _one(job) -> dict:
             row["wobble"] = fr.wobble.release_rad_s
             row["wobble_start"] = fr.wobble.start_rad_s
             row["combined_sigma"] = fr.spin.sigma_rad_s
+            # the true mean w3 over the estimators' own window (the flight's mean differs by
+            # the spin decay over the trimmed ends: more than gz's sigma)
+            mo = res.session.motion
+            sel = (mo.t_s >= fr.window[0]) & (mo.t_s <= fr.window[1])
+            row["true_window"] = (float(np.mean(mo.omega_body_rad_s[sel, 2])) if sel.any()
+                                  else math.nan)
+            row["seed"] = seed
             for m in METHODS:
                 row[m] = fr.spin.estimates[m].spin_rad_s
                 row[f"{m}_sigma"] = fr.spin.estimates[m].sigma_rad_s
@@ -142,11 +149,13 @@ def _fmt(e, n_all):
 
 def _sigma_honesty(found: list) -> None:
     """Per estimator: |error|/sigma <= 3 share of its valid estimates, and wrong signs."""
-    print("sigma honesty (error against the true mean spin; valid estimates only)")
+    print("sigma honesty (error against the true mean w3 over the estimation window; valid "
+          "estimates only)")
     print(f"  {'estimator':<11} {'valid':>6} {'pull<=3':>8} {'pull p95':>9} {'wrong sign':>10}")
     for key in ("combined", *METHODS):
-        v = [(r[key], r.get(f"{key}_sigma", math.nan), r["true_spin"]) for r in found
-             if np.isfinite(r.get(key, math.nan)) and np.isfinite(r.get(f"{key}_sigma", math.nan))]
+        v = [(r[key], r.get(f"{key}_sigma", math.nan), r["true_window"]) for r in found
+             if np.isfinite(r.get(key, math.nan)) and np.isfinite(r.get(f"{key}_sigma", math.nan))
+             and np.isfinite(r.get("true_window", math.nan))]
         if not v:
             continue
         pull = np.array([abs(a - t) / s for a, s, t in v])
@@ -200,6 +209,7 @@ def main(argv=None) -> int:
                     help="widened grid: I3/I1 1.85-2.05, sensor offsets up to 30 mm radial and "
                          "+-10 mm in z, rates 25-400 Hz, gyro clipping at full scale or "
                          "0.95-0.999 of it at one or both signs")
+    ap.add_argument("--dump", metavar="FILE", help="also write the flight rows as JSON")
     args = ap.parse_args(argv)
     if args.quick:
         spins, rates, jitters, noises = (25.0, 50.0, 75.0), (25.0, 40.0, 100.0), (0.3,), (1.0,)
@@ -222,6 +232,10 @@ def main(argv=None) -> int:
         results = [_one(j) for j in jobs]
     wall = time.perf_counter() - t0
     rows = [r for res in results for r in res["rows"]]
+    if args.dump:
+        import json
+        with open(args.dump, "w") as fh:
+            json.dump(rows, fh, default=str)
     n_false = sum(res["false"] for res in results)
     found = [r for r in rows if r["found"]]
     print(f"accuracy benchmark: {len(jobs)} cards, {len(rows)} true flights, "
