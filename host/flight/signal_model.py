@@ -46,6 +46,8 @@ import numpy as np
 #: a joint reading decides the sign when the best assignment of the other sign is
 #: worse by this chi2 (alone, an estimator needs 25: it sees one signal)
 JOINT_DECISIVE_CHI2 = 9.0
+#: relative sigma of a spin read from the precession line (spin_methods.SYSTEMATIC_REL's)
+PRECESSION_REL = 0.01
 #: largest chi2 one reading adds to an assignment's disagreement
 AGREEMENT_CAP_CHI2 = 25.0
 
@@ -165,6 +167,35 @@ class SignalModel:
         agreement = sum(min((a - b) ** 2 / (sa * sa + sb * sb), AGREEMENT_CAP_CHI2)
                         for (a, sa), (b, sb) in itertools.combinations(v, 2))
         return float(agreement + sum(r.cost_chi2 for r in combo))
+
+    def reread(self, method: str, freq_rad_s: float, freq_sigma_rad_s: float,
+               ref_rad_s: float, ref_sigma_rad_s: float,
+               k_sigma: float = 3.0) -> tuple[str, float, float] | None:
+        """The other line of ``method``'s signal that a frequency matches at spin ``ref_rad_s``.
+
+        ``freq_rad_s`` is the frequency the estimator followed (the accelerometer's
+        "air" line, the gyro phase's rate). Each of that signal's other lines
+        (accelerometer: wobble, harmonic; gyro: nutation, precession) implies a
+        spin; the first that agrees with the reference within ``k_sigma`` (and
+        3 %) is returned as (line, spin, sigma), the sigma including I3/I1's
+        where the line involves it. None when no other line matches.
+        """
+        k = self.nutation_k
+        lines = {"accel_fit": (("accel wobble", k), ("accel harmonic", 2.0 * k)),
+                 "gyro_phase": (("gyro nutation", k), ("gyro precession", -1.0))}.get(method, ())
+        for name, per_spin in lines:
+            spin = freq_rad_s / per_spin
+            sigma = abs(freq_sigma_rad_s / per_spin)
+            if "precession" in name:
+                # the precession line follows the flight frame, not the world (as the
+                # gyro phase's own precession reading)
+                sigma = math.hypot(sigma, PRECESSION_REL * spin)
+            else:
+                sigma = math.hypot(sigma, spin * self.inertia_ratio_sigma / k)
+            tol = max(k_sigma * math.hypot(sigma, ref_sigma_rad_s), 0.03 * abs(ref_rad_s))
+            if abs(spin - ref_rad_s) <= tol:
+                return name, float(spin), float(sigma)
+        return None
 
     def with_measured_ratio(self, ratio: float, sigma: float) -> SignalModel:
         """The model with I3/I1 measured by this flight (where it could be)."""

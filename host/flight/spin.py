@@ -380,10 +380,60 @@ def estimate_spin(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
     for e in est.values():
         log.debug("%s: spin %s +- %s (%s)", e.method, e.spin_rad_s, e.sigma_rad_s, e.reason)
     res = combine(est, k_sigma, model)
+    res = _reread_rejected(res, model, k_sigma)
     res = _with_measured_ratio(res)
     if release_s is not None and rec.n:
         res = spin_at_release(res, rec, release_s)
     return res
+
+
+def _reread_rejected(res: SpinResult, model: SignalModel, k_sigma: float) -> SpinResult:
+    """Rejected accelerometer / gyro-phase estimates whose line is another of the model's.
+
+    With the combination's spin (which a rejected estimate did not enter) as the
+    reference, the frequency a rejected estimator followed is matched against
+    the other lines of its signal (:meth:`SignalModel.reread`): an accelerometer
+    that locked onto the wobble line's harmonic, a gyro phase that followed the
+    precession line where it took the nutation line. A match is re-read as that
+    line (its value from its own frequency, the note says which line and by
+    which reference) and the flight combined again; no match stays rejected.
+    """
+    if not np.isfinite(res.spin_rad_s) or not res.rejected:
+        return res
+    est = dict(res.estimates)
+    changed = False
+    for m in res.rejected:
+        e = est[m]
+        if not e.valid or m not in ("accel_fit", "gyro_phase"):
+            continue
+        if m == "accel_fit":
+            f = float(e.diagnostics.get("nutation_factor", 1.0))
+            freq, freq_sigma = -e.spin_rad_s * f, e.sigma_rad_s * f
+        else:
+            if "slope" not in e.diagnostics:
+                continue
+            freq = float(e.diagnostics["slope"])
+            freq_sigma = float(e.diagnostics.get("sigma", math.nan))
+        if not np.isfinite(freq_sigma):
+            continue
+        out = model.reread(m, freq, freq_sigma, res.spin_rad_s, res.sigma_rad_s, k_sigma)
+        if out is None:
+            continue
+        line, spin, sigma = out
+        if m == "accel_fit":
+            spin /= float(e.diagnostics.get("nutation_factor", 1.0))
+        if not model.allows(spin, sigma, k_sigma):
+            continue
+        d = dict(e.diagnostics, reading=f"{line.split()[-1]} (re-read)",
+                 first_reading_rad_s=e.spin_rad_s)
+        est[m] = SpinEstimate(m, spin, sigma, True,
+                              f"re-read as the {line} line (its first reading {e.spin_rad_s:.2f}"
+                              f" rad/s disagreed with the combination, {res.spin_rad_s:.2f})", d)
+        changed = True
+    if not changed:
+        return res
+    again = combine(est, k_sigma, model)
+    return again if np.isfinite(again.spin_rad_s) else res
 
 
 def _with_measured_ratio(res: SpinResult) -> SpinResult:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from host.flight.signal_model import PRECESSION_REL
 from host.flight.spin_fit import (
     LineFit,
     LineModel,
@@ -61,7 +62,8 @@ MAX_SPIN_RAD_S = 250.0
 #: the spin (accelerometer); the precession line follows the flight frame, not
 #: the world (gyro phase, precession reading); the hard-iron z offset and the
 #: two-line split of the tilt correction (magnetometer)
-SYSTEMATIC_REL = {"accel_fit": 0.01, "gyro_phase_precession": 0.01, "mag_phase": 0.002}
+SYSTEMATIC_REL = {"accel_fit": 0.01, "gyro_phase_precession": PRECESSION_REL,
+                  "mag_phase": 0.002}
 #: a rate above this fraction of the Nyquist rate pi/dt is not trusted: the phase
 #: advances nearly half a turn per sample and an alias cannot be told from it
 #: (the gyro phase, with two lines in play, gets a wider margin)
