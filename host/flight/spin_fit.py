@@ -323,7 +323,7 @@ def _refine_line(t, z, guess, r, span):
     n_grid = int(min(max(0.06 * abs(guess) * span / (2 * np.pi) * 8 + 3, 9), 61))
     grid = np.linspace(lo, hi, n_grid)
     fit = TwoLineFit(t, z)
-    rss = np.array([fit.rss(g, r) for g in grid])
+    rss = fit.rss_many(grid, r)
     i = int(np.argmin(rss))
     best, _ = minimize_bounded(lambda g: fit.rss(g, r), float(grid[max(i - 1, 0)]),
                                float(grid[min(i + 1, grid.size - 1)]), 1e-6)
@@ -444,11 +444,18 @@ class TwoLineFit:
             np.ones((t.size, 1))
         self.ls = ProjectedLS(np.asarray(z), base)
 
-    def rss(self, spin: float, inertia_ratio: float) -> float:
-        ea = np.exp(1j * (inertia_ratio - 1.0) * spin * self.tau)
-        eb = np.exp(-1j * spin * self.tau)
+    def _cols(self, spins: np.ndarray, inertia_ratio: float) -> np.ndarray:
+        """The line columns for every trial spin: k x n x (4 or 2)."""
+        ea = np.exp(1j * (inertia_ratio - 1.0) * np.multiply.outer(spins, self.tau))
+        eb = np.exp(-1j * np.multiply.outer(spins, self.tau))
         cols = [ea, self.u * ea, eb, self.u * eb] if self.drift else [ea, eb]
-        return self.ls.rss(np.column_stack(cols))
+        return np.stack(cols, axis=-1)
+
+    def rss(self, spin: float, inertia_ratio: float) -> float:
+        return self.ls.rss(self._cols(np.array([spin]), inertia_ratio)[0])
+
+    def rss_many(self, spins: np.ndarray, inertia_ratio: float) -> np.ndarray:
+        return self.ls.rss_many(self._cols(np.asarray(spins, dtype=float), inertia_ratio))
 
 
 def _circle_centre(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:

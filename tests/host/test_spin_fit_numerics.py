@@ -57,6 +57,9 @@ def test_two_line_fit_rss_equals_the_full_least_squares():
     fit = TwoLineFit(t, z)           # 200 samples: amplitudes drift, as two_line_rss's
     for s in (50.0, -50.0, 40.0):
         assert fit.rss(s, 1.93) == pytest.approx(two_line_rss(t, z, s, 1.93)[0], rel=1e-9)
+    spins = np.linspace(45.0, 55.0, 7)
+    np.testing.assert_allclose(fit.rss_many(spins, 1.93), [fit.rss(x, 1.93) for x in spins],
+                               rtol=1e-9)
     # without drift: against a direct least squares of [e_a, e_b, 1]
     fit = TwoLineFit(t, z, drift=False)
     tm = 0.5 * (t[0] + t[-1])
