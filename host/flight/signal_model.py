@@ -48,6 +48,14 @@ import numpy as np
 JOINT_DECISIVE_CHI2 = 9.0
 #: relative sigma of a spin read from the precession line (spin_methods.SYSTEMATIC_REL's)
 PRECESSION_REL = 0.01
+#: rms rate (rad/s) at which the air-velocity direction turns in the disc plane over a
+#: flight: the accelerometer's air line and the gyro's precession line follow that
+#: direction, not the world, so the spin they give is off by it. 0.54 rad/s rms on the
+#: synthetic truth (spin relative to the air minus the spin, 180 flights of
+#: bench_accuracy --quick --wide --seeds 3), 0.58 for the accelerometer against gz on
+#: the five flatball throws with a right clock; independent of the spin (0.43-0.66
+#: median at 25, 50 and 75 rad/s)
+FRAME_TURN_RAD_S = 0.6
 #: largest chi2 one reading adds to an assignment's disagreement
 AGREEMENT_CAP_CHI2 = 25.0
 
@@ -189,7 +197,7 @@ class SignalModel:
             if "precession" in name:
                 # the precession line follows the flight frame, not the world (as the
                 # gyro phase's own precession reading)
-                sigma = math.hypot(sigma, PRECESSION_REL * spin)
+                sigma = math.hypot(sigma, PRECESSION_REL * spin, FRAME_TURN_RAD_S)
             else:
                 sigma = math.hypot(sigma, spin * self.inertia_ratio_sigma / k)
             tol = max(k_sigma * math.hypot(sigma, ref_sigma_rad_s), 0.03 * abs(ref_rad_s))

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from host.flight.signal_model import Reading, SignalModel, from_gyro_z
+from host.flight.signal_model import FRAME_TURN_RAD_S, Reading, SignalModel, from_gyro_z
 from host.flight.spin_fit import (
     MAX_PHASE_RMS_RAD,
     MIN_INLIERS,
@@ -280,7 +280,7 @@ def _precession_sigma(gp: SpinEstimate, ratio_sigma: float, ratio: float) -> flo
     k = ratio - 1.0
     stat = math.sqrt(max(gp.sigma_rad_s**2 - (gp.spin_rad_s * ratio_sigma / k) ** 2, 0.0))
     sigma = max(stat * k, float(d.get("precession_sigma_rad_s", 0.0)), 1e-6)
-    return math.hypot(sigma, SYSTEMATIC_REL["gyro_phase_precession"] * pre)
+    return math.hypot(sigma, SYSTEMATIC_REL["gyro_phase_precession"] * pre, FRAME_TURN_RAD_S)
 
 
 def _joint_readings(model: SignalModel, est: dict, ratio: float, ratio_sigma: float,

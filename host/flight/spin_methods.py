@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host.flight.signal_model import PRECESSION_REL
+from host.flight.signal_model import FRAME_TURN_RAD_S, PRECESSION_REL
 from host.flight.spin_fit import (
     LineFit,
     LineModel,
@@ -333,7 +333,7 @@ def spin_from_accel(rec: Recording, omega_min: float = DEFAULT_MIN_SPIN_RAD_S,
         return _invalid(m, f"at the Nyquist rate ({w:.1f} of {nyq:.1f} rad/s)", **diag)
     spin, f = _nutation_corrected(rec, sign * w, inertia_ratio)
     diag["nutation_factor"] = f
-    sigma = math.hypot(sigma / f, SYSTEMATIC_REL["accel_fit"] * spin)
+    sigma = math.hypot(sigma / f, SYSTEMATIC_REL["accel_fit"] * spin, FRAME_TURN_RAD_S)
     diag["reading"] = "decisive"
     if abs(score) < decisive_chi2:
         diag["reading"] = "ambiguous"
@@ -453,7 +453,8 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
     diag["raw_spin_rad_s"] = spin
     if reading == "precession":
         # the world-fixed line does not involve I3/I1
-        sigma = math.hypot(sigma_stat, SYSTEMATIC_REL["gyro_phase_precession"] * spin)
+        sigma = math.hypot(sigma_stat, SYSTEMATIC_REL["gyro_phase_precession"] * spin,
+                           FRAME_TURN_RAD_S)
         bad = ""
         notes.append("phase follows the precession line")
     else:
