@@ -121,7 +121,7 @@ def apply_rate(fr, check: RateCheck, k_sigma: float = 3.0):
     if not math.isfinite(check.ratio):
         return fr
     est = {m: _scaled(e, check.ratio, check.ratio_sigma) for m, e in fr.spin.estimates.items()}
-    res = combine(est, k_sigma)
+    res = combine(est, k_sigma, fr.spin.signal_model)
     t_mid = 0.5 * (fr.window[0] + fr.window[1])
     if np.isfinite(t_mid):
         res = spin_at_release_from(res, t_mid, fr.release_s)

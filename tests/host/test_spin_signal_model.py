@@ -1,0 +1,101 @@
+"""The flight's signal model: joint line assignment, re-reading, the gyro's tilt offset."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from freebody_model import BodyThrow, recording
+
+from host.flight.signal_model import Reading, SignalModel, from_gyro_z
+from host.flight.spin import estimate_spin
+from host.flight.spin_methods import SpinEstimate, spin_from_gyro_phase, transverse_offset
+
+
+def _prior() -> SignalModel:
+    return SignalModel(1.93, 0.05)
+
+
+def test_lines_of_the_model_follow_the_spin_and_the_inertia_ratio():
+    lines = _prior().lines(-50.0)
+    assert lines["accel air"] == 50.0 and lines["gyro precession"] == 50.0
+    assert lines["accel wobble"] == pytest.approx(-46.5)
+    assert lines["gyro nutation"] == pytest.approx(-46.5)
+    assert lines["accel harmonic"] == pytest.approx(-93.0)
+    assert _prior().spin_of("accel harmonic", -93.0) == pytest.approx(-50.0)
+
+
+def test_joint_assignment_takes_the_reading_the_other_estimators_support():
+    acc = [Reading("accel_fit", "air", 50.2, 0.6), Reading("accel_fit", "other", -49.8, 0.8, 4.0)]
+    gp = [Reading("gyro_phase", "nutation", -51.0, 2.8, 1.0),
+          Reading("gyro_phase", "precession", 47.4, 0.6)]
+    mag = [Reading("mag_phase", "field", -50.05, 0.1)]
+    model, chosen = _prior().assign({"accel_fit": acc, "gyro_phase": gp, "mag_phase": mag})
+    assert chosen["accel_fit"].label == "other"      # its own preference outvoted
+    assert chosen["gyro_phase"].label == "nutation"
+    assert model.decisive and model.spin_rad_s == pytest.approx(-50.0, abs=0.1)
+
+
+def test_joint_assignment_without_a_sign_reference_is_not_decisive():
+    # two mirror readings each, nothing else: both signs fit as well
+    acc = [Reading("accel_fit", "air", 50.0, 0.6), Reading("accel_fit", "other", -50.0, 0.6, 1.0)]
+    gp = [Reading("gyro_phase", "nutation", 50.3, 2.8),
+          Reading("gyro_phase", "precession", -50.1, 0.6, 0.5)]
+    model, _ = _prior().assign({"accel_fit": acc, "gyro_phase": gp})
+    assert not model.decisive
+
+
+def test_a_clipped_gz_removes_readings_of_the_other_sign():
+    gz = SpinEstimate("gyro_z", math.nan, math.nan, False, "gz saturated",
+                      dict(saturated=True, clip_sign=-1.0, clip_level_rad_s=34.9))
+    model = from_gyro_z(gz, 1.93, 0.05)
+    assert model.sign == -1.0 and model.min_abs_spin_rad_s == 34.9
+    acc = [Reading("accel_fit", "air", 50.0, 0.6), Reading("accel_fit", "other", -50.0, 0.6, 20.0)]
+    model, chosen = model.assign({"accel_fit": acc})
+    assert chosen["accel_fit"].spin_rad_s == -50.0 and model.decisive
+    assert not model.allows(-30.0, 0.5, 3.0)          # below the clip level
+
+
+def test_reread_finds_the_wobble_harmonic():
+    model = _prior()
+    # an accelerometer that took the harmonic 2 (r - 1) s for the air line -s'
+    s_true = -24.5
+    freq = 2.0 * 0.93 * s_true
+    out = model.reread("accel_fit", freq, 0.3, s_true, 0.05)
+    assert out is not None and out[0] == "accel harmonic"
+    assert out[1] == pytest.approx(s_true)
+    assert model.reread("accel_fit", 19.3, 0.3, s_true, 0.05) is None   # no line there
+    assert model.reread("mag_phase", 24.5, 0.3, s_true, 0.05) is None
+
+
+@pytest.mark.parametrize("w3", [-55.0, 60.0])
+def test_gyro_phase_with_a_tilted_gyro(w3):
+    # a gyro z axis tilted by 0.4 degrees reads w3 sin(0.4 deg) as a constant transverse
+    # rate, as large as the wobble once it has decayed (the flatball throws): the phase
+    # of (wx, wy) stops winding round the origin (before the offset was taken off, this
+    # estimate was "phase not smooth" here)
+    p = BodyThrow(spin_rad_s=w3, wobble_rad_s=1.5, damping_1_s=1.2, duration_s=2.5,
+                  rate_hz=81.5, seed=3)
+    rec = recording(p)
+    tilt = w3 * math.sin(math.radians(0.4)) * np.exp(1j * 0.7)
+    g = rec.gyro_rad_s.copy()
+    g[:, 0] += tilt.real
+    g[:, 1] += tilt.imag
+    tilted = replace(rec, gyro_rad_s=g)
+    off = transverse_offset(tilted.t_s, g[:, 0] + 1j * g[:, 1], np.ones(rec.n, dtype=bool))
+    assert abs(np.mean(off) - tilt) < 0.05
+    e = spin_from_gyro_phase(tilted)
+    assert e.valid
+    assert abs(e.spin_rad_s - np.mean(rec.gyro_rad_s[:, 2])) <= 3.0 * e.sigma_rad_s
+    assert e.spin_rad_s == pytest.approx(np.mean(rec.gyro_rad_s[:, 2]), rel=0.02)
+
+
+def test_estimate_spin_carries_its_signal_model():
+    p = BodyThrow(spin_rad_s=-50.0, duration_s=2.0)
+    res = estimate_spin(recording(p))
+    model = res.signal_model
+    assert model is not None
+    assert np.isfinite(model.gz_rad_s) and model.gz_rad_s == res.estimates["gyro_z"].spin_rad_s
+    assert model.spin_rad_s == pytest.approx(-50.0, rel=0.01)
