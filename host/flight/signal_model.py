@@ -126,9 +126,14 @@ class SignalModel:
         sign or the best combination of the other sign costs at least
         ``JOINT_DECISIVE_CHI2`` more.
         """
-        # readings that break gz's sign or bound are out; an estimator left with none
-        # takes no part (the combination rejects it)
-        allowed = {m: [r for r in opts if self.allows(r.spin_rad_s, r.sigma_rad_s, k_sigma)]
+        # readings that break gz's sign or bound are out (a valid gz's sign too: it measures
+        # the rate directly, two readings of other lines that happen to agree must not
+        # outvote it); an estimator left with none takes no part (the combination rejects it)
+        gz_sign = 0.0
+        if np.isfinite(self.gz_rad_s) and abs(self.gz_rad_s) > k_sigma * self.gz_sigma_rad_s:
+            gz_sign = math.copysign(1.0, self.gz_rad_s)
+        allowed = {m: [r for r in opts if self.allows(r.spin_rad_s, r.sigma_rad_s, k_sigma)
+                       and r.spin_rad_s * gz_sign >= 0]
                    for m, opts in options.items()}
         methods = [m for m, opts in allowed.items() if opts]
         if not methods:
@@ -227,6 +232,8 @@ def from_gyro_z(gz, inertia_ratio: float, inertia_ratio_sigma: float,
     if not d.get("saturated"):
         return model
     sign = float(d.get("clip_sign", 0.0))
-    bound = float(d.get("clip_level_rad_s", 0.0))
-    text = f"gz clipped {'+' if sign > 0 else '-'}{bound:.2f} rad/s" if sign else ""
+    level = float(d.get("clip_level_rad_s", 0.0))
+    # the bound is on the window's mean (the combination compares window means with it)
+    bound = float(d.get("mean_bound_rad_s", level))
+    text = f"gz clipped {'+' if sign > 0 else '-'}{level:.2f} rad/s" if sign else ""
     return replace(model, sign=sign, min_abs_spin_rad_s=bound if sign else 0.0, constraint=text)

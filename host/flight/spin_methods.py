@@ -627,6 +627,8 @@ def spin_from_gyro_z(rec: Recording) -> SpinEstimate:
     off, else ``GYRO_BIAS_UNCORRECTED_RAD_S``) and the LSB's rounding. A
     clipped gz is invalid as a value but its diagnostics keep what it says:
     ``clip_sign`` (the sign of the clipped samples' majority) and
+    ``mean_bound_rad_s`` (the mean of sign x gz over the window, clipped samples at
+    their reading: the window's mean |spin| is at least that) and
     ``clip_level_rad_s`` (the smallest |gz| of a clipped sample: |spin| is at
     least that).
     """
@@ -642,8 +644,16 @@ def spin_from_gyro_z(rec: Recording) -> SpinEstimate:
         neg = int(np.count_nonzero(clip & (gz < 0)))
         sign = 0.0 if pos == neg else (1.0 if pos > neg else -1.0)
         level = float(np.min(np.abs(gz[clip]))) if sign else 0.0
+        # a bound on the window's MEAN |spin|: every clipped sample reads at most the true
+        # rate, every other one reads it; the spin may decay through the clip level within
+        # the window, so the mean can be below the clip level itself
+        # (less 3 sigma of the residual bias, which could raise every reading)
+        bias = (GYRO_BIAS_RESIDUAL_RAD_S if "gyro_bias_rad_s" in rec.meta
+                else GYRO_BIAS_UNCORRECTED_RAD_S)
+        mean_bound = max(float(np.mean(sign * gz)) - 3.0 * bias, 0.0) if sign else 0.0
         return _invalid(m, f"gz saturated{lim_txt}", saturated=True, clip_sign=sign,
-                        clip_level_rad_s=level, clipped_samples=(pos, neg))
+                        clip_level_rad_s=level, mean_bound_rad_s=mean_bound,
+                        clipped_samples=(pos, neg))
     mean = float(np.mean(gz))
     # spread about a straight line (spin decays slowly), so the decay is not noise
     tau = rec.t_s - rec.t_s[0]

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from freebody_model import BodyThrow, recording
+from freebody_model import BodyThrow, integrate, recording
 
 from host.flight.signal_model import Reading, SignalModel, from_gyro_z
 from host.flight.spin import estimate_spin
@@ -99,3 +99,21 @@ def test_estimate_spin_carries_its_signal_model():
     assert model is not None
     assert np.isfinite(model.gz_rad_s) and model.gz_rad_s == res.estimates["gyro_z"].spin_rad_s
     assert model.spin_rad_s == pytest.approx(-50.0, rel=0.01)
+
+
+def test_a_spin_decaying_through_the_clip_level_is_not_rejected_by_the_bound():
+    # gz clips at 34.9 rad/s for the first part of the window only: the window's mean
+    # spin is below the clip level, and the bound is on the mean (not the level)
+    p = BodyThrow(spin_rad_s=-38.0, spin_damping_1_s=0.12, duration_s=3.0,
+                  gyro_limit_rad_s=34.9, seed=5)
+    rec = recording(p)
+    assert rec.gyro_clip[:, 2].any() and not rec.gyro_clip[:, 2].all()
+    res = estimate_spin(rec)
+    gz = res.estimates["gyro_z"]
+    assert not gz.valid and gz.diagnostics["clip_level_rad_s"] == pytest.approx(34.9)
+    assert gz.diagnostics["mean_bound_rad_s"] < 34.9
+    w, _, _ = integrate(p, rec.t_s - rec.t_s[0])
+    true_mean = float(np.mean(w[:, 2]))
+    assert abs(true_mean) < 34.9
+    assert "mag_phase" not in res.rejected
+    assert res.spin_rad_s == pytest.approx(true_mean, rel=0.01)
