@@ -18,9 +18,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
+from host.flight.signal_model import FRAME_TURN_RAD_S, PRECESSION_REL
 from host.flight.spin_fit import (
+    LineFit,
     LineModel,
     LinePart,
     _ar1_inflation,
@@ -32,6 +33,7 @@ from host.flight.spin_fit import (
     _weighted_mean,
     complex_peaks,
     line_rss,
+    minimize_bounded,
     nyquist_rad_s,
     phase_slope,
     two_line_components,
@@ -60,7 +62,8 @@ MAX_SPIN_RAD_S = 250.0
 #: the spin (accelerometer); the precession line follows the flight frame, not
 #: the world (gyro phase, precession reading); the hard-iron z offset and the
 #: two-line split of the tilt correction (magnetometer)
-SYSTEMATIC_REL = {"accel_fit": 0.01, "gyro_phase_precession": 0.01, "mag_phase": 0.002}
+SYSTEMATIC_REL = {"accel_fit": 0.01, "gyro_phase_precession": PRECESSION_REL,
+                  "mag_phase": 0.002}
 #: a rate above this fraction of the Nyquist rate pi/dt is not trusted: the phase
 #: advances nearly half a turn per sample and an alias cannot be told from it
 #: (the gyro phase, with two lines in play, gets a wider margin)
@@ -121,7 +124,7 @@ def _ratio_grid(inertia_ratio: float, inertia_ratio_sigma: float) -> np.ndarray:
     return np.unique(inertia_ratio + s * np.linspace(-2.0, 2.0, 9))
 
 
-def _refine_spin(tau, z, half, guess, k, nyq, lo, hi):
+def _refine_spin(lf: LineFit, guess, k, lo, hi):
     """Spin (signed) minimising the line model's rss within +-3 % of ``guess`` and [lo, hi]."""
     a, b = sorted((0.97 * guess, 1.03 * guess))
     if guess > 0:
@@ -130,28 +133,25 @@ def _refine_spin(tau, z, half, guess, k, nyq, lo, hi):
         a, b = max(a, -hi), min(b, -lo)
     if not b > a:
         return None
-    sol = minimize_scalar(lambda s: line_rss(tau, z, half, -s, k * s, nyq)[0], bounds=(a, b),
-                          method="bounded", options={"xatol": 2e-5 * abs(guess)})
-    s = float(sol.x)
-    return s, line_rss(tau, z, half, -s, k * s, nyq)[0], k
+    s, rss = minimize_bounded(lambda s: lf.rss(-s, k * s), a, b, 2e-5 * abs(guess))
+    return float(s), rss, k
 
 
-def _with_ratio(tau, z, half, fit, ks, nyq, lo, hi):
+def _with_ratio(lf: LineFit, fit, ks, lo, hi):
     """One fit with its wobble-line factor chosen from the prior's grid ``ks``, s refined."""
     s, rss, k = fit
-    rss_k = [line_rss(tau, z, half, -s, kk * s, nyq)[0] for kk in ks]
+    rss_k = lf.rss_many([(-s, kk * s) for kk in ks])
     kb = float(ks[int(np.argmin(rss_k))])
     if kb != k:
-        out = _refine_spin(tau, z, half, s, kb, nyq, lo, hi)
+        out = _refine_spin(lf, s, kb, lo, hi)
         if out is not None and out[1] < rss:
             return out
     return s, rss, k
 
 
-def _best_of_sign(tau, z, half, fits, ks, nyq, lo, hi):
+def _best_of_sign(lf: LineFit, fits, ks, lo, hi):
     """The best fit of one sign, each candidate's wobble-line factor fitted first."""
-    return min((_with_ratio(tau, z, half, f, ks, nyq, lo, hi) for f in fits),
-               key=lambda f: f[1])
+    return min((_with_ratio(lf, f, ks, lo, hi) for f in fits), key=lambda f: f[1])
 
 
 def _accel_piece(t, z, low, top, ks, k0, decisive_chi2):
@@ -169,18 +169,19 @@ def _accel_piece(t, z, low, top, ks, k0, decisive_chi2):
     tau = t - t_ref
     nyq = nyquist_rad_s(t)
     peaks = complex_peaks(tau, z, half, low * min(float(ks.min()), 1.0), top)
+    lf = LineFit(tau, z, half, nyq)
     fits = []
     for w in peaks:
         for g in (-w, w / k0):
             if low * 0.97 <= abs(g) <= top * 1.03:
-                out = _refine_spin(tau, z, half, g, k0, nyq, low, top)
+                out = _refine_spin(lf, g, k0, low, top)
                 if out is not None:
                     fits.append(out)
     if not fits:
         return "no line in the search range"
     pos = [f for f in fits if f[0] > 0]
     neg = [f for f in fits if f[0] < 0]
-    best = [_best_of_sign(tau, z, half, fs, ks, nyq, low, top) for fs in (pos, neg) if fs]
+    best = [_best_of_sign(lf, fs, ks, low, top) for fs in (pos, neg) if fs]
     best.sort(key=lambda f: f[1])
     details = [_line_details(tau, z, half, f, nyq, n, t_ref) for f in best]
     if any(d is None for d in details):
@@ -332,7 +333,7 @@ def spin_from_accel(rec: Recording, omega_min: float = DEFAULT_MIN_SPIN_RAD_S,
         return _invalid(m, f"at the Nyquist rate ({w:.1f} of {nyq:.1f} rad/s)", **diag)
     spin, f = _nutation_corrected(rec, sign * w, inertia_ratio)
     diag["nutation_factor"] = f
-    sigma = math.hypot(sigma / f, SYSTEMATIC_REL["accel_fit"] * spin)
+    sigma = math.hypot(sigma / f, SYSTEMATIC_REL["accel_fit"] * spin, FRAME_TURN_RAD_S)
     diag["reading"] = "decisive"
     if abs(score) < decisive_chi2:
         diag["reading"] = "ambiguous"
@@ -345,7 +346,8 @@ def spin_from_accel(rec: Recording, omega_min: float = DEFAULT_MIN_SPIN_RAD_S,
 def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
                          inertia_ratio_sigma: float = DEFAULT_INERTIA_RATIO_SIGMA,
                          min_wxy_rad_s: float = 0.3, rel_threshold: float = 0.25,
-                         max_gap: int = 3, decisive_chi2: float = 25.0) -> SpinEstimate:
+                         max_gap: int = 3, decisive_chi2: float = 25.0,
+                         offset: np.ndarray | None = None) -> SpinEstimate:
     """Estimator 2: the wobble vector's phase rate, read as nutation or as precession.
 
     The seed's method: the unwrapped phase of (wx, wy) over the samples where
@@ -362,16 +364,25 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
     wins. Otherwise the estimate keeps the nutation reading and is marked
     ``ambiguous`` (diagnostics hold both), for :func:`estimate_spin` to settle
     by the other estimators.
+
+    The slowly changing transverse offset (a tilted gyro z axis reads
+    ``w3 sin(tilt)`` there; :func:`transverse_offset`, or ``offset`` per
+    sample when given) is taken off first; the phase rate is the median over
+    pieces of ``PHASE_PIECE_S`` (:func:`_phase_pieces`), its sigma from their
+    scatter, so a stretch where the phase follows another line is outvoted.
     """
     m = "gyro_phase"
     if not inertia_ratio > 1.0:
         raise ValueError(f"inertia ratio I3/I1 must be > 1 for a disc, got {inertia_ratio}")
     if rec.n < 8:
         return _invalid(m, f"too few samples ({rec.n})")
-    wx, wy = rec.gyro_rad_s[:, 0], rec.gyro_rad_s[:, 1]
+    clipped = rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]
+    z_raw = rec.gyro_rad_s[:, 0] + 1j * rec.gyro_rad_s[:, 1]
+    if offset is None:
+        offset = transverse_offset(rec.t_s, z_raw, ~clipped & np.isfinite(z_raw))
+    wx, wy = (z_raw - offset).real, (z_raw - offset).imag
     amp = np.hypot(wx, wy)
     thr = max(min_wxy_rad_s, rel_threshold * float(np.percentile(amp, 90)))
-    clipped = rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]
     above = (amp > thr) & ~clipped
     runs = _runs(above, max_gap)
     if not runs:
@@ -385,11 +396,27 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
         return _invalid(m, f"wobble too small (|wxy| > {thr:.2f} rad/s in only "
                            f"{int(np.count_nonzero(mask))} consecutive samples)", threshold=thr)
     k = inertia_ratio - 1.0
-    p = fit["slope"]
     nyq = nyquist_rad_s(rec.t_s)
     notes = []
     diag = dict(fit, threshold=thr, inertia_ratio=inertia_ratio, mask=mask,
-                span_s=(float(rec.t_s[a]), float(rec.t_s[b - 1])))
+                span_s=(float(rec.t_s[a]), float(rec.t_s[b - 1])),
+                offset_rad_s=complex(np.mean(offset)))
+    pieces = _phase_pieces(rec.t_s, wx, wy, above)
+    diag["piece_slopes"] = [q[0] for q in pieces]
+    if len(pieces) >= 2:
+        pos = sum(1 for q in pieces if q[0] > 0)
+        if min(pos, len(pieces) - pos) > 0.25 * len(pieces):
+            return _invalid(m, f"phase turns both ways ({pos} of {len(pieces)} pieces "
+                               "counter-clockwise): no one line", **diag)
+        sense = 1.0 if 2 * pos > len(pieces) else -1.0
+        pieces = [q for q in pieces if q[0] * sense > 0]
+        # the phase rate over the whole window, piece by piece: a stretch where the phase
+        # follows another line (a transient after the release, two lines beating) is
+        # outvoted, and the pieces' scatter enters the sigma
+        p, p_sigma = _robust_rate(pieces)
+        diag.update(slope=p, sigma=p_sigma, whole_stretch_slope=fit["slope"])
+        fit = dict(fit, slope=p, sigma=p_sigma)
+    p = fit["slope"]
     if abs(p) > MAX_NYQUIST_FRACTION_GYRO * nyq:
         return SpinEstimate(m, float("nan"), float("nan"), False,
                             f"phase at the Nyquist rate ({abs(p):.1f} of {nyq:.1f} rad/s)", diag)
@@ -426,17 +453,88 @@ def spin_from_gyro_phase(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_
     diag["raw_spin_rad_s"] = spin
     if reading == "precession":
         # the world-fixed line does not involve I3/I1
-        sigma = math.hypot(sigma_stat, SYSTEMATIC_REL["gyro_phase_precession"] * spin)
+        sigma = math.hypot(sigma_stat, SYSTEMATIC_REL["gyro_phase_precession"] * spin,
+                           FRAME_TURN_RAD_S)
         bad = ""
         notes.append("phase follows the precession line")
     else:
         sigma = math.hypot(sigma_stat, spin * inertia_ratio_sigma / k)
-        bad = _phase_quality(fit)
+        # every piece passed the quality test on its own
+        bad = "" if len(pieces) >= 2 else _phase_quality(fit)
     if bad:
         return SpinEstimate(m, float("nan"), float("nan"), False, "; ".join([bad, *notes]), diag)
-    if b - a < 0.5 * rec.n and reading != "precession":
+    if len(pieces) < 2 and b - a < 0.5 * rec.n and reading != "precession":
         notes.append(f"wobble phase over {rec.t_s[b - 1] - rec.t_s[a]:.2f} s of the flight")
     return SpinEstimate(m, spin, sigma, True, "; ".join(notes), diag)
+
+
+#: length (s) of the pieces the wobble phase rate is measured over (overlapping by half)
+PHASE_PIECE_S = 0.5
+
+
+def transverse_offset(t_s: np.ndarray, z: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """The slowly changing part ``c0 + c1 u`` of the body-frame transverse rate wx + i wy.
+
+    A gyro z axis tilted by delta from the disc's axis (the mount, the chip's
+    cross-axis sensitivity) reads ``w3 sin(delta)`` as a constant transverse
+    rate: 0.2-0.45 rad/s on the flatball throws (0.2-0.45 degrees), as large as
+    their wobble, which then winds unevenly round the offset (phase "not smooth",
+    or biased by up to 25 %). Fitted jointly with the two strongest lines of z
+    (each with a linearly changing amplitude), so the wobble's own incomplete
+    turns do not leak into it. Zero when there are too few samples.
+    """
+    t = np.asarray(t_s, dtype=float)
+    zero = np.zeros(t.size, dtype=complex)
+    if np.count_nonzero(use) < 24:
+        return zero
+    tu, zu = t[use], z[use]
+    tm = 0.5 * (tu[0] + tu[-1])
+    half = max(0.5 * float(tu[-1] - tu[0]), 1e-9)
+    nyq = nyquist_rad_s(tu)
+    if not np.isfinite(nyq):
+        return zero
+    lo = min(3.0 * np.pi / (2.0 * half), 0.5 * nyq)
+    # the lines' frequencies roughly (their amplitudes may drift): a coarse search
+    lines = complex_peaks(tu - tm, zu, half, lo, min(0.98 * nyq, MAX_SPIN_RAD_S), oversample=3)
+    u = (tu - tm) / half
+    cols = [np.ones_like(u), u]
+    for w in lines:
+        e = np.exp(1j * w * (tu - tm))
+        cols += [e, u * e]
+    coef, *_ = np.linalg.lstsq(np.column_stack(cols).astype(complex), zu, rcond=None)
+    return coef[0] + coef[1] * (t - tm) / half
+
+
+def _phase_pieces(t: np.ndarray, wx: np.ndarray, wy: np.ndarray,
+                  above: np.ndarray) -> list[tuple[float, float, float]]:
+    """(slope, sigma, t_mid) of the phase over pieces of PHASE_PIECE_S that fit cleanly."""
+    piece_s = max(PHASE_PIECE_S, 16.0 * float(np.median(np.diff(t))) if t.size > 1 else 0.0)
+    bounds = _piece_bounds(t, piece_s)
+    if len(bounds) < 2:
+        return []
+    out = []
+    for i, j in bounds:
+        mk = above[i:j]
+        if np.count_nonzero(mk) < max(12, 0.6 * (j - i)):
+            continue
+        f = phase_slope(t[i:j], wx[i:j], wy[i:j], mk, quadratic=False)
+        if f is None or _phase_quality(f) or not np.isfinite(f["sigma"]):
+            continue
+        if abs(f["slope"]) * float(t[j - 1] - t[i]) < np.pi:
+            continue            # less than half a turn: the vector does not turn here
+        out.append((float(f["slope"]), float(f["sigma"]), 0.5 * float(t[i] + t[j - 1])))
+    return out
+
+
+def _robust_rate(pieces: list[tuple[float, float, float]]) -> tuple[float, float]:
+    """Median of the pieces' rates; sigma from their scatter (pieces overlap by half)."""
+    v = np.array([q[0] for q in pieces])
+    sig = np.array([q[1] for q in pieces])
+    med = float(np.median(v))
+    stat = float(np.median(sig)) / math.sqrt(max(0.5 * v.size, 1.0))
+    spread = 1.4826 * float(np.median(np.abs(v - med)))
+    # the median's sigma: 1.25 x the mean's for a normal scatter
+    return med, 1.25 * max(stat, spread / math.sqrt(max(0.5 * v.size, 1.0)))
 
 
 def spin_from_mag_phase(rec: Recording, min_ratio: float = 0.2,
@@ -529,6 +627,8 @@ def spin_from_gyro_z(rec: Recording) -> SpinEstimate:
     off, else ``GYRO_BIAS_UNCORRECTED_RAD_S``) and the LSB's rounding. A
     clipped gz is invalid as a value but its diagnostics keep what it says:
     ``clip_sign`` (the sign of the clipped samples' majority) and
+    ``mean_bound_rad_s`` (the mean of sign x gz over the window, clipped samples at
+    their reading: the window's mean |spin| is at least that) and
     ``clip_level_rad_s`` (the smallest |gz| of a clipped sample: |spin| is at
     least that).
     """
@@ -544,8 +644,16 @@ def spin_from_gyro_z(rec: Recording) -> SpinEstimate:
         neg = int(np.count_nonzero(clip & (gz < 0)))
         sign = 0.0 if pos == neg else (1.0 if pos > neg else -1.0)
         level = float(np.min(np.abs(gz[clip]))) if sign else 0.0
+        # a bound on the window's MEAN |spin|: every clipped sample reads at most the true
+        # rate, every other one reads it; the spin may decay through the clip level within
+        # the window, so the mean can be below the clip level itself
+        # (less 3 sigma of the residual bias, which could raise every reading)
+        bias = (GYRO_BIAS_RESIDUAL_RAD_S if "gyro_bias_rad_s" in rec.meta
+                else GYRO_BIAS_UNCORRECTED_RAD_S)
+        mean_bound = max(float(np.mean(sign * gz)) - 3.0 * bias, 0.0) if sign else 0.0
         return _invalid(m, f"gz saturated{lim_txt}", saturated=True, clip_sign=sign,
-                        clip_level_rad_s=level, clipped_samples=(pos, neg))
+                        clip_level_rad_s=level, mean_bound_rad_s=mean_bound,
+                        clipped_samples=(pos, neg))
     mean = float(np.mean(gz))
     # spread about a straight line (spin decays slowly), so the decay is not noise
     tau = rec.t_s - rec.t_s[0]
