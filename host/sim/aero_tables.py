@@ -216,3 +216,99 @@ def _table(aero: dict, name: str) -> dict:
     if any(not math.isfinite(v) for v in a) or any(b <= c for c, b in itertools.pairwise(a)):
         raise ValueError(f"aero.{name}.alpha_deg must be finite and strictly increasing")
     return tab
+
+
+# ----------------------------------------------------------------------------
+# The batch's fused evaluation: every table at once, one piece search per axis
+
+
+def _piece_map(knots: np.ndarray, union: np.ndarray) -> np.ndarray:
+    """For idx = searchsorted(union, x, "right") (0..len(union)), the piece of the
+    table on ``knots`` that holds x once x is clamped to the table (``_cells``'
+    piece): the union refines the table's knots, so the piece holding the union
+    piece's left end holds all of it."""
+    n_u = union.size
+    left = union[np.clip(np.arange(n_u + 1) - 1, 0, n_u - 2)]
+    xc = np.minimum(np.maximum(left, knots[0]), knots[-1])
+    return np.minimum(np.searchsorted(knots, xc, side="right") - 1, knots.size - 2)
+
+
+class FusedTables:
+    """CL, CD, CM and CRr of an `AeroTables` evaluated together on arrays (the batch).
+
+    One `searchsorted` over the union of every table's alpha knots gives each
+    table's piece, one over the advance-ratio knots gives CRr's row; the
+    polynomial pieces are gathered with one `take` per group and summed with the
+    same Horner schemes (same coefficients, same offsets from the same knots) as
+    `Spline1D.at` and `Spline2D.__call__`, so the values are bitwise those of
+    `AeroTables.cl_cd_cm` and `AeroTables.crr`.
+    """
+
+    def __init__(self, tables: AeroTables):
+        ones = (tables.cl, tables.cd, tables.cm)
+        crr = tables.crr
+        knots = [s._knots_np for s in ones] + [crr._y_np]
+        union = np.unique(np.concatenate(knots))
+        self.union = union
+        self.u_lo, self.u_hi = float(union[0]), float(union[-1])
+        # 1D tables: rows p * 3 + s hold coefficient p of table s for each union index
+        pieces = [_piece_map(s._knots_np, union) for s in ones]
+        self.coef1 = np.ascontiguousarray(np.stack(
+            [s._coef_np[k, p] for p in range(4) for s, k in zip(ones, pieces, strict=True)]))
+        self.left1 = np.stack([s._knots_np[k] for s, k in zip(ones, pieces, strict=True)])
+        lo = np.array([[s.knots[0]] for s in ones])
+        hi = np.array([[s.knots[-1]] for s in ones])
+        self.clamp1 = None if (np.all(lo == self.u_lo) and np.all(hi == self.u_hi)) else (lo, hi)
+        # CRr: rows advance ratio (own search), columns alpha (the union's)
+        x_np, y_np = crr._x_np, crr._y_np
+        self.ax_knots = x_np
+        self.ax_lo, self.ax_hi = float(x_np[0]), float(x_np[-1])
+        ka = _piece_map(x_np, x_np)                       # idx over its own knots
+        self.ax_left = x_np[ka]
+        ny = y_np.size - 1                                 # alpha pieces of the patch grid
+        self.ax_row = ka * ny
+        ia = _piece_map(y_np, union)
+        self.al_piece = ia
+        self.al_left = y_np[ia]
+        self.al_lo, self.al_hi = float(y_np[0]), float(y_np[-1])
+        patch = crr._patch                                # (kx, ky, 4 (s), 4 (t))
+        # rows q * 4 + p: coefficient of s^p t^q, columns: the flat patch index
+        self.patch = np.ascontiguousarray(
+            patch.transpose(3, 2, 0, 1).reshape(16, -1))
+
+    def reserve(self, width: int) -> None:
+        """Allocate the gather arrays for evaluations of up to ``width`` points."""
+        self._g1 = np.empty((12, width))
+        self._g2 = np.empty((16, width))
+        self._cap = width
+
+    def evaluate(self, alpha: np.ndarray, adv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """((3, n) array of CL, CD, CM, (n,) CRr) at angles alpha and advance ratios adv."""
+        out = np.empty((4, alpha.size))
+        self.evaluate_into(alpha, adv, out)
+        return out[0:3], out[3]
+
+    def evaluate_into(self, alpha: np.ndarray, adv: np.ndarray, out: np.ndarray) -> None:
+        """CL, CD, CM, CRr at alpha and adv (arrays of one length n) into rows 0-3 of out."""
+        n = alpha.size
+        if getattr(self, "_cap", -1) < n:
+            self.reserve(n)
+        xc = np.minimum(np.maximum(alpha, self.u_lo), self.u_hi)
+        idx = np.searchsorted(self.union, xc, side="right")
+        c = self.coef1.take(idx, axis=1, out=self._g1[:, :n], mode="clip")       # (12, n)
+        if self.clamp1 is None:
+            t = xc - self.left1.take(idx, axis=1)
+        else:
+            lo, hi = self.clamp1
+            t = np.minimum(np.maximum(xc, lo), hi) - self.left1.take(idx, axis=1)
+        np.add(c[0:3], t * (c[3:6] + t * (c[6:9] + t * c[9:12])), out[0:3])
+        # CRr
+        ac = np.minimum(np.maximum(adv, self.ax_lo), self.ax_hi)
+        ja = np.searchsorted(self.ax_knots, ac, side="right")
+        s = ac - self.ax_left.take(ja)
+        yc = np.minimum(np.maximum(xc, self.al_lo), self.al_hi)
+        tt = yc - self.al_left.take(idx)
+        cc = self.patch.take(self.ax_row.take(ja) + self.al_piece.take(idx), axis=1,
+                             out=self._g2[:, :n], mode="clip")                    # (16, n)
+        rows = cc[0:4] + tt * (cc[4:8] + tt * (cc[8:12] + tt * cc[12:16]))         # (4, n) in s
+        np.add(rows[0], s * (rows[1] + s * (rows[2] + s * rows[3])), out[3])

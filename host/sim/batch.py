@@ -29,10 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from host.sim.aero import ARRAY
+from host.sim.batch_rates import BatchRates
 from host.sim.discs import DiscParams, resolve_disc
 from host.sim.integrate import integrate_columns
-from host.sim.rigid import core_rates
 from host.sim.types import Environment, ReleaseState, RigidParams, make_params
 
 
@@ -116,12 +115,6 @@ def initial_states(cols: dict[str, np.ndarray], p: RigidParams) -> np.ndarray:
     return np.concatenate([pos, v, n, H], axis=0)
 
 
-def _rates(Y: np.ndarray, p: RigidParams) -> np.ndarray:
-    out = core_rates(Y[2], Y[3], Y[4], Y[5], Y[6], Y[7], Y[8], Y[9], Y[10], Y[11], p, ARRAY)
-    return np.stack([Y[3], Y[4], Y[5], out[0], out[1], out[2], out[3], out[4], out[5],
-                     out[6], out[7], out[8]])
-
-
 def _concat(parts: list[BatchResult]) -> BatchResult:
     cat = {k: np.concatenate([getattr(r, k) for r in parts])
            for k in ("distance_m", "flight_time_s", "landing_x_m", "landing_y_m", "lateral_m",
@@ -133,6 +126,22 @@ def _concat(parts: list[BatchResult]) -> BatchResult:
 def _batch_worker(args):
     cols, kw = args
     return simulate_batch(cols, **kw)
+
+
+def _split(cols: dict, workers: int, kw: dict) -> BatchResult:
+    """simulate_batch over ``workers`` equal shares of the columns: the first here, the
+    others in forked processes at the same time."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    n_all = len(cols["speed_mps"])
+    edges = np.linspace(0, n_all, workers + 1).astype(int)
+    chunks = [({k: v[a:b] for k, v in cols.items()}, kw) for a, b in itertools.pairwise(edges)]
+    with ProcessPoolExecutor(workers - 1, mp_context=mp.get_context("fork")) as ex:
+        futures = [ex.submit(_batch_worker, c) for c in chunks[1:]]
+        parts = [_batch_worker(chunks[0])]
+        parts += [f.result() for f in futures]
+    return _concat(parts)
 
 
 def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | None = None,
@@ -149,8 +158,10 @@ def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | N
     embedded 3rd-order estimate of classic RK4 with FSAL, RMS over the state);
     ``dt_s`` is then the largest step. ``tol=None``: fixed steps of ``dt_s``.
     Either way no step exceeds 2 / (|H| / Ixx), the throw's nutation limit.
-    ``workers`` > 1 splits the throws over that many processes (worth it from
-    a few hundred throws on; each process integrates its share vectorised).
+    ``workers`` > 1 splits the throws into that many equal shares: this process
+    integrates the first, ``workers - 1`` forked processes the others (worth it
+    from a few hundred throws on, on a machine with that many idle cores). Each
+    throw's result depends on that throw alone, so the split changes no result.
     """
     env = Environment() if env is None else env
     d = resolve_disc(disc)
@@ -158,14 +169,8 @@ def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | N
     cols = releases if isinstance(releases, dict) else release_arrays(releases)
     n_all = len(cols["speed_mps"])
     if workers > 1 and n_all >= 2 * workers:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-        kw = dict(env=env, disc=d, faithful=faithful, dt_s=dt_s, tol=tol, aero_on=aero_on)
-        edges = np.linspace(0, n_all, workers + 1).astype(int)
-        chunks = [({k: v[a:b] for k, v in cols.items()}, kw)
-                  for a, b in itertools.pairwise(edges)]
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
-            return _concat(list(ex.map(_batch_worker, chunks)))
+        return _split(cols, workers, dict(env=env, disc=d, faithful=faithful, dt_s=dt_s,
+                                          tol=tol, aero_on=aero_on))
     if not (dt_s > 0 and math.isfinite(dt_s)):
         raise ValueError(f"dt_s must be positive, got {dt_s}")
     if tol is not None and not (tol > 0 and math.isfinite(tol)):
@@ -183,7 +188,7 @@ def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | N
     x0 = Y[0].copy()
     y0 = Y[1].copy()
     h0 = h_cap0 if tol is None else np.minimum(h_cap0, 0.01)
-    res = integrate_columns(lambda Yc: _rates(Yc, p), Y, float(env.t_max_s), zg, cap, h0, tol)
+    res = integrate_columns(BatchRates(p), Y, float(env.t_max_s), zg, cap, h0, tol)
     xl, yl = res.x_end, res.y_end
     dist = np.hypot(xl - x0, yl - y0)
     return BatchResult(distance_m=dist, flight_time_s=res.t_end, landing_x_m=xl,

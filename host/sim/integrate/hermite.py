@@ -53,25 +53,35 @@ def cubic_root(za, va, zb, vb, h):
     """s in [0, 1] where the Hermite cubic (za, va) -> (zb, vb) over h crosses 0 (arrays).
 
     za > 0 >= zb. Newton from the secant guess, kept inside the shrinking
-    bracket (bisection when a Newton step would leave it).
+    bracket (bisection when a Newton step would leave it), on the cubic's
+    power-series coefficients in s. Each element stops on its own (step or
+    bracket below 1e-13), so its root does not depend on the other elements of
+    the arrays (a batch split over processes gives the same landing points).
     """
+    hva = h * va
+    hvb = h * vb
+    c1 = hva
+    c2 = 3.0 * (zb - za) - 2.0 * hva - hvb
+    c3 = 2.0 * (za - zb) + hva + hvb
+    d2 = 2.0 * c2
+    d3 = 3.0 * c3
     lo = np.zeros_like(za)
     hi = np.ones_like(za)
     s = za / (za - zb)
+    live = np.ones(np.shape(s), dtype=bool)
     for _ in range(50):
-        f = hermite(za, va, zb, vb, h, s)
+        f = za + s * (c1 + s * (c2 + s * c3))
         above = f > 0
-        lo = np.where(above, s, lo)
-        hi = np.where(above, hi, s)
-        df = hermite_slope(za, va, zb, vb, h, s)
+        lo = np.where(live & above, s, lo)
+        hi = np.where(live & ~above, s, hi)
+        df = c1 + s * (d2 + s * d3)
         with np.errstate(divide="ignore", invalid="ignore"):
             sn = s - f / df
         bad = ~np.isfinite(sn) | (sn < lo) | (sn > hi)
         sn = np.where(bad, 0.5 * (lo + hi), sn)
-        step = np.max(np.abs(sn - s))
+        sn = np.where(live, sn, s)
+        live &= ~((np.abs(sn - s) < 1e-13) | ((hi - lo) < 1e-13))
         s = sn
-        if step < 1e-13 or np.max(hi - lo) < 1e-13:
+        if not live.any():
             break
     return s
-
-
