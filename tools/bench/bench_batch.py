@@ -1,80 +1,243 @@
-"""Batch throughput (trajectories per second) and its accuracy.
+"""Batch throughput (trajectories per second) and its agreement with single runs.
 
 A fixed random set of releases (speed 8-25 m/s, launch -5..30 deg, pitch
 -10..40 deg, roll +-40 deg, spin +-100 rad/s, wobble +-5 rad/s, heading
-+-90 deg) goes through host.sim.batch.simulate_batch with step control at two
-tolerances and with two fixed steps;
-a random subset is re-run with the adaptive single-trajectory integrator at
-rtol 1e-10 as the reference. Prints trajectories per second (best of
---repeats runs of the whole batch) and the largest and the 99th-percentile
-distance error of each setting. Usage:
++-90 deg) goes through host.sim.batch.simulate_batch (default step control,
+tol 1e-5) for each disc, each N and each number of worker processes, every
+case in a fresh child process (warm-up, then best of --repeats); wall time and
+CPU time (the child's own plus its workers') are printed side by side, and the
+load average before and after. Issue 18 row 5: >= 10 000 traj/s for N = 2000
+on 2 cores.
 
-    python tools/bench/bench_batch.py [--n 2000] [--refs 200] [--repeats 3]
+  --baseline REV   the same cases with the host package of git revision REV
+                   (extracted to a temporary directory), interleaved with the
+                   current code case by case, and the speed-up per case;
+  --agree N        N releases (another seed) through the batch and through
+                   single-trajectory runs (host.sim.simulate_rigid, defaults):
+                   the largest differences in distance, flight time and
+                   maximum height, and how many throws differ by more than
+                   1 cm in distance (with --baseline also against the old batch);
+  --settings       the older table: tol 1e-5 / 1e-6 and fixed steps against
+                   rtol 1e-10 single references (--refs of them).
+
+    python tools/bench/bench_batch.py [--n 2000,5000] [--workers 1,2]
+        [--disc ultrastar-potts-crowther,ultrastar-hummel] [--repeats 3]
+        [--baseline REV] [--agree 2000] [--settings --refs 200]
 """
 
 from __future__ import annotations
 
 import argparse
+import io
+import json
 import math
 import os
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from host.sim.batch import release_arrays, simulate_batch
-from host.sim.rigid import simulate_rigid
-from host.sim.types import ReleaseState
+ROOT = Path(__file__).resolve().parents[2]
+DISCS = "ultrastar-potts-crowther,ultrastar-hummel"
 
-D = math.radians
-
-
-def releases(n: int, seed: int = 2026) -> list[ReleaseState]:
+# the releases, shared by this script and its children (keep in step with _releases)
+_RELEASES = '''
+import math
+import numpy as np
+def releases(n, seed=2026):
+    D = math.radians
     rng = np.random.default_rng(seed)
     return [ReleaseState(speed_mps=rng.uniform(8, 25), launch_angle_rad=D(rng.uniform(-5, 30)),
                          pitch_rad=D(rng.uniform(-10, 40)), roll_rad=D(rng.uniform(-40, 40)),
                          spin_rad_s=rng.uniform(-100, 100), heading_rad=D(rng.uniform(-90, 90)),
                          wobble_rad_s=tuple(rng.uniform(-5, 5, 2)))
             for _ in range(n)]
+'''
+
+_CHILD = '''
+import json, resource, sys, time
+sys.path.insert(0, {root!r})
+from host.sim.types import ReleaseState
+from host.sim.batch import release_arrays, simulate_batch
+''' + _RELEASES + '''
+disc, n, workers, repeats, seed, dump = {disc!r}, {n}, {workers}, {repeats}, {seed}, {dump!r}
+cols = release_arrays(releases(n, seed))
+simulate_batch({{k: v[:20] for k, v in cols.items()}}, disc=disc)          # warm up
+def cpu():
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+wall = cpu_s = float("inf")
+for _ in range(repeats):
+    c0, t0 = cpu(), time.perf_counter()
+    r = simulate_batch(cols, disc=disc, workers=workers)
+    wall = min(wall, time.perf_counter() - t0)
+    cpu_s = min(cpu_s, cpu() - c0)
+if dump:
+    import numpy as np
+    np.savez(dump, **{{k: getattr(r, k) for k in ("distance_m", "flight_time_s", "max_height_m",
+                                                 "landing_x_m", "landing_y_m", "landed")}})
+print(json.dumps(dict(wall=wall, cpu=cpu_s, sweeps=r.n_steps,
+                      mean_flight_s=float(r.flight_time_s.mean()))))
+'''
+
+
+def _load() -> str:
+    return "/".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def releases(n: int, seed: int = 2026):
+    """The benchmark's releases (the same code the children run)."""
+    from host.sim.types import ReleaseState
+    ns: dict = {"ReleaseState": ReleaseState}
+    exec(_RELEASES, ns)
+    return ns["releases"](n, seed)
+
+
+def run_child(root: str, disc: str, n: int, workers: int, repeats: int, seed: int = 2026,
+              dump: str = "") -> dict:
+    code = _CHILD.format(root=root, disc=disc, n=n, workers=workers, repeats=repeats,
+                         seed=seed, dump=dump)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=False, cwd=root)
+    if out.returncode != 0:
+        raise SystemExit(f"child failed ({root}, {disc}, N={n}, workers={workers}):\n"
+                         f"{out.stderr.strip()}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def extract(rev: str, where: Path) -> str:
+    """The host package of git revision rev, extracted under where; its root."""
+    old = subprocess.run(["git", "archive", "--format=tar", rev, "host"], cwd=ROOT,
+                         capture_output=True, check=False)
+    if old.returncode != 0:
+        raise SystemExit(f"--baseline {rev}: {old.stderr.decode().strip()}")
+    with tarfile.open(fileobj=io.BytesIO(old.stdout)) as tar:
+        if hasattr(tarfile, "data_filter"):
+            tar.extractall(where, filter="data")
+        else:
+            tar.extractall(where)             # our own repository's files
+    return str(where)
+
+
+def throughput(args, base_root: str | None) -> None:
+    print(f"throughput: best of {args.repeats} per case, each case a fresh process; "
+          f"CPU = the process and its workers")
+    head = f"{'disc':25s} {'N':>5s} {'proc':>4s} {'code':8s} {'traj/s wall':>11s} " \
+           f"{'traj/s CPU':>10s} {'wall s':>7s} {'CPU s':>6s} {'sweeps':>6s}"
+    print(head)
+    for disc in args.disc.split(","):
+        for n in (int(v) for v in args.n.split(",")):
+            for workers in (int(v) for v in args.workers.split(",")):
+                sides = [("current", str(ROOT))] + ([("baseline", base_root)] if base_root else [])
+                res = {}
+                for label, root in sides:
+                    r = run_child(root, disc, n, workers, args.repeats)
+                    res[label] = r
+                    print(f"{disc:25s} {n:5d} {workers:4d} {label:8s} {n / r['wall']:11.0f} "
+                          f"{n / r['cpu']:10.0f} {r['wall']:7.3f} {r['cpu']:6.3f} "
+                          f"{r['sweeps']:6d}", flush=True)
+                if base_root:
+                    b, c = res["baseline"], res["current"]
+                    print(f"{'':25s} {'':5s} {'':4s} speed-up wall {b['wall'] / c['wall']:.2f}x, "
+                          f"CPU {b['cpu'] / c['cpu']:.2f}x   (load {_load()})", flush=True)
+
+
+def agreement(args, base_root: str | None, tmp: Path) -> None:
+    from host.sim.rigid import simulate_rigid
+
+    n = args.agree
+    rels = releases(n, seed=7)
+    print(f"agreement: {n} releases (seed 7) through the batch and through single runs "
+          f"(simulate_rigid defaults: dopri5, rtol 1e-6)")
+    keys = ("distance_m", "flight_time_s", "max_height_m")
+    for disc in args.disc.split(","):
+        t0 = time.process_time()
+        single = np.array([[s[k] for k in keys] for s in
+                           (simulate_rigid(r, disc=disc).summary() for r in rels)])
+        t_single = time.process_time() - t0
+        out = {}
+        for label, root in [("current", str(ROOT))] + ([("baseline", base_root)]
+                                                        if base_root else []):
+            dump = str(tmp / f"{label}-{disc}.npz")
+            run_child(root, disc, n, 1, 1, seed=7, dump=dump)
+            z = np.load(dump)
+            out[label] = np.stack([z[k] for k in keys], axis=1)
+            if not z["landed"].all():
+                print(f"  {disc} {label}: {int((~z['landed']).sum())} throws did not land")
+        d = np.abs(out["current"] - single)
+        print(f"{disc}: batch - single: distance max {d[:, 0].max() * 100:.4f} cm "
+              f"(p99 {np.percentile(d[:, 0], 99) * 100:.4f}), flight time max "
+              f"{d[:, 1].max() * 1e3:.4f} ms, max height max {d[:, 2].max() * 100:.4f} cm; "
+              f"{int((d[:, 0] > 0.01).sum())} of {n} beyond 1 cm in distance "
+              f"(single runs {t_single:.1f} s CPU)")
+        if base_root:
+            e = np.abs(out["current"] - out["baseline"])
+            print(f"{disc}: batch - baseline batch: distance max {e[:, 0].max():.3g} m, "
+                  f"flight time max {e[:, 1].max():.3g} s, max height max {e[:, 2].max():.3g} m; "
+                  f"bit-identical throws {int(np.all(e == 0, axis=1).sum())} of {n}")
+
+
+def settings(args) -> None:
+    """The older table: settings of the step control against tight single references."""
+    sys.path.insert(0, str(ROOT))
+    from host.sim.batch import release_arrays, simulate_batch
+    from host.sim.rigid import simulate_rigid
+
+    n = int(args.n.split(",")[0])
+    disc = args.disc.split(",")[0]
+    rels = releases(n)
+    cols = release_arrays(rels)
+    pick = np.random.default_rng(1).choice(n, size=min(args.refs, n), replace=False)
+    ref = np.array([simulate_rigid(rels[i], disc=disc, rtol=1e-10,
+                                   atol=1e-12).summary()["distance_m"] for i in pick])
+    simulate_batch({k: v[:10] for k, v in cols.items()}, disc=disc)
+    for label, kw in [("step control tol 1e-5 (default)", dict(tol=1e-5)),
+                      ("step control tol 1e-6", dict(tol=1e-6)),
+                      ("fixed dt 0.01 s", dict(tol=None, dt_s=0.01)),
+                      ("fixed dt 0.005 s", dict(tol=None, dt_s=0.005))]:
+        best = cbest = math.inf
+        for _ in range(args.repeats):
+            c0, t0 = time.process_time(), time.perf_counter()
+            res = simulate_batch(cols, disc=disc, **kw)
+            best = min(best, time.perf_counter() - t0)
+            cbest = min(cbest, time.process_time() - c0)
+        err = np.abs(res.distance_m[pick] - ref)
+        print(f"{disc} {label:33s} {n / best:7.0f} traj/s wall {n / cbest:7.0f} CPU "
+              f"({res.n_steps} sweeps)  distance error max {err.max() * 100:.3f} cm, p99 "
+              f"{np.percentile(err, 99) * 100:.3f} cm against {len(pick)} rtol 1e-10 runs")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=2000)
-    ap.add_argument("--refs", type=int, default=200)
+    ap.add_argument("--n", default="2000,5000", help="batch sizes (comma separated)")
+    ap.add_argument("--workers", default="1,2", help="processes (comma separated)")
+    ap.add_argument("--disc", default=DISCS, help=f"discs (comma separated; default {DISCS})")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--disc", default="ultrastar-hummel",
-                    help="disc (default ultrastar-hummel, the one of docs/benchmarks.md's "
-                         "figures; the rigid model's default is ultrastar-potts-crowther)")
+    ap.add_argument("--baseline", metavar="REV", help="also run the host package of git REV")
+    ap.add_argument("--agree", type=int, default=0, metavar="N",
+                    help="compare N releases with single runs (and the baseline)")
+    ap.add_argument("--no-throughput", action="store_true", help="skip the throughput table")
+    ap.add_argument("--settings", action="store_true",
+                    help="step-control settings against rtol 1e-10 references")
+    ap.add_argument("--refs", type=int, default=200)
     args = ap.parse_args(argv)
-    disc = args.disc
-    print(f"disc {disc}; load average {os.getloadavg()[0]:.2f} (2 cores)")
-    rels = releases(args.n)
-    cols = release_arrays(rels)
-    rng = np.random.default_rng(1)
-    pick = rng.choice(args.n, size=min(args.refs, args.n), replace=False)
-    t0 = time.perf_counter()
-    ref = np.array([simulate_rigid(rels[i], disc=disc, rtol=1e-10,
-                                   atol=1e-12).summary()["distance_m"] for i in pick])
-    t_ref = time.perf_counter() - t0
-    print(f"{args.n} releases; {len(pick)} references (single trajectory, rtol 1e-10) "
-          f"took {t_ref:.2f} s = {len(pick) / t_ref:.0f} traj/s")
-    simulate_batch({k: v[:10] for k, v in cols.items()}, disc=disc)      # warm up
-    cases = [("step control tol 1e-5 (default)", dict(tol=1e-5)),
-             ("step control tol 1e-6", dict(tol=1e-6)),
-             ("tol 1e-5, 2 worker processes", dict(tol=1e-5, workers=2)),
-             ("fixed dt 0.01 s", dict(tol=None, dt_s=0.01)),
-             ("fixed dt 0.005 s", dict(tol=None, dt_s=0.005))]
-    for label, kw in cases:
-        best = math.inf
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            res = simulate_batch(cols, disc=disc, **kw)
-            best = min(best, time.perf_counter() - t0)
-        err = np.abs(res.distance_m[pick] - ref)
-        print(f"{label:33s} {args.n / best:7.0f} traj/s ({best:.3f} s, {res.n_steps} sweeps)  "
-              f"distance error max {err.max() * 100:.3f} cm, p99 "
-              f"{np.percentile(err, 99) * 100:.3f} cm, median {np.median(err) * 100:.4f} cm")
-    print(f"mean flight time {np.mean(res.flight_time_s):.2f} s")
+    print(f"load average {_load()} (2 cores); {time.strftime('%H:%M:%S UTC', time.gmtime())}")
+    with tempfile.TemporaryDirectory() as td:
+        tmp = Path(td)
+        base_root = extract(args.baseline, tmp / "baseline") if args.baseline else None
+        if args.baseline:
+            print(f"baseline: host package of {args.baseline}")
+        if not args.no_throughput:
+            throughput(args, base_root)
+        if args.agree:
+            agreement(args, base_root, tmp)
+        if args.settings:
+            settings(args)
+    print(f"load average {_load()} at the end")
     return 0
 
 

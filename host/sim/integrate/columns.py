@@ -172,7 +172,19 @@ def _error(w: dict[str, np.ndarray], hs: np.ndarray, tol: float, n_rows: float) 
     with np.errstate(invalid="ignore", over="ignore"):
         np.subtract(w["k4"], w["K5"], S)
         S /= A
-        return (hs / 6.0) * np.sqrt(np.einsum("ij,ij->j", S, S) / n_rows)
+        S *= S
+        # the sum of squares in a fixed order per column (a reduction over the rows, as
+        # einsum, may sum in another order for a narrow batch than for a wide one)
+        if S.shape[0] == 12:
+            S[0:6] += S[6:12]
+            S[0:3] += S[3:6]
+            ss = S[0] + S[1]
+            ss += S[2]
+        else:
+            ss = S[0].copy()
+            for row in S[1:]:
+                ss += row
+        return (hs / 6.0) * np.sqrt(ss / n_rows)
 
 
 def integrate_columns(rates: Callable[[np.ndarray], np.ndarray], Y: np.ndarray, t_max: float,
