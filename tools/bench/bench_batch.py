@@ -17,6 +17,8 @@ on 2 cores.
                    the largest differences in distance, flight time and
                    maximum height, and how many throws differ by more than
                    1 cm in distance (with --baseline also against the old batch);
+  --floor          the batch's slowest throw alone: its sweeps and CPU time per
+                   sweep, the cost no split over processes removes (a bound);
   --settings       the older table: tol 1e-5 / 1e-6 and fixed steps against
                    rtol 1e-10 single references (--refs of them).
 
@@ -181,6 +183,34 @@ def agreement(args, base_root: str | None, tmp: Path) -> None:
                   f"bit-identical throws {int(np.all(e == 0, axis=1).sum())} of {n}")
 
 
+def floor(args) -> None:
+    """The per-sweep cost that no split removes: the batch's slowest throws alone."""
+    sys.path.insert(0, str(ROOT))
+    from host.sim.batch import release_arrays, simulate_batch
+
+    n = int(args.n.split(",")[0])
+    cols = release_arrays(releases(n))
+    for disc in args.disc.split(","):
+        full = simulate_batch(cols, disc=disc)
+        slow = np.argsort(full.flight_time_s)[-8:]
+        best = None
+        for i in slow:
+            one = {k: v[i:i + 1] for k, v in cols.items()}
+            simulate_batch(one, disc=disc)
+            cpu = math.inf
+            for _ in range(args.repeats):
+                c0 = time.process_time()
+                r = simulate_batch(one, disc=disc)
+                cpu = min(cpu, time.process_time() - c0)
+            if best is None or r.n_steps > best[0]:
+                best = (r.n_steps, cpu)
+        sweeps, cpu = best
+        print(f"{disc}: N = {n} takes {full.n_steps} sweeps; its slowest throw alone "
+              f"{sweeps} sweeps in {cpu:.3f} s CPU = {cpu / sweeps * 1e6:.0f} us per sweep at "
+              f"width 1, so N = {n} on any number of processes needs >= {cpu:.3f} s: "
+              f"<= {n / cpu:.0f} traj/s (load {_load()})")
+
+
 def settings(args) -> None:
     """The older table: settings of the step control against tight single references."""
     sys.path.insert(0, str(ROOT))
@@ -224,6 +254,8 @@ def main(argv=None) -> int:
     ap.add_argument("--settings", action="store_true",
                     help="step-control settings against rtol 1e-10 references")
     ap.add_argument("--refs", type=int, default=200)
+    ap.add_argument("--floor", action="store_true",
+                    help="the per-sweep cost of the slowest throw alone (a bound on traj/s)")
     args = ap.parse_args(argv)
     print(f"load average {_load()} (2 cores); {time.strftime('%H:%M:%S UTC', time.gmtime())}")
     with tempfile.TemporaryDirectory() as td:
@@ -235,6 +267,8 @@ def main(argv=None) -> int:
             throughput(args, base_root)
         if args.agree:
             agreement(args, base_root, tmp)
+        if args.floor:
+            floor(args)
         if args.settings:
             settings(args)
     print(f"load average {_load()} at the end")
