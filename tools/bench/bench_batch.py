@@ -66,16 +66,17 @@ sys.path.insert(0, {root!r})
 from host.sim.types import ReleaseState
 from host.sim.batch import release_arrays, simulate_batch
 ''' + _RELEASES + '''
-disc, n, workers, repeats, seed, dump = {disc!r}, {n}, {workers}, {repeats}, {seed}, {dump!r}
+disc, n, workers, repeats = {disc!r}, {n}, {workers}, {repeats}
+seed, dump, tol = {seed}, {dump!r}, {tol!r}
 cols = release_arrays(releases(n, seed))
-simulate_batch({{k: v[:20] for k, v in cols.items()}}, disc=disc)          # warm up
+simulate_batch({{k: v[:20] for k, v in cols.items()}}, disc=disc, tol=tol)  # warm up
 def cpu():
     s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 wall = cpu_s = float("inf")
 for _ in range(repeats):
     c0, t0 = cpu(), time.perf_counter()
-    r = simulate_batch(cols, disc=disc, workers=workers)
+    r = simulate_batch(cols, disc=disc, workers=workers, tol=tol)
     wall = min(wall, time.perf_counter() - t0)
     cpu_s = min(cpu_s, cpu() - c0)
 if dump:
@@ -100,9 +101,9 @@ def releases(n: int, seed: int = 2026):
 
 
 def run_child(root: str, disc: str, n: int, workers: int, repeats: int, seed: int = 2026,
-              dump: str = "") -> dict:
+              dump: str = "", tol: float = 1e-5) -> dict:
     code = _CHILD.format(root=root, disc=disc, n=n, workers=workers, repeats=repeats,
-                         seed=seed, dump=dump)
+                         seed=seed, dump=dump, tol=tol)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=False, cwd=root)
     if out.returncode != 0:
@@ -126,8 +127,8 @@ def extract(rev: str, where: Path) -> str:
 
 
 def throughput(args, base_root: str | None) -> None:
-    print(f"throughput: best of {args.repeats} per case, each case a fresh process; "
-          f"CPU = the process and its workers")
+    print(f"throughput (tol {args.tol:g}): best of {args.repeats} per case, each case a fresh "
+          f"process; CPU = the process and its workers")
     head = f"{'disc':25s} {'N':>5s} {'proc':>4s} {'code':8s} {'traj/s wall':>11s} " \
            f"{'traj/s CPU':>10s} {'wall s':>7s} {'CPU s':>6s} {'sweeps':>6s}"
     print(head)
@@ -137,7 +138,7 @@ def throughput(args, base_root: str | None) -> None:
                 sides = [("current", str(ROOT))] + ([("baseline", base_root)] if base_root else [])
                 res = {}
                 for label, root in sides:
-                    r = run_child(root, disc, n, workers, args.repeats)
+                    r = run_child(root, disc, n, workers, args.repeats, tol=args.tol)
                     res[label] = r
                     print(f"{disc:25s} {n:5d} {workers:4d} {label:8s} {n / r['wall']:11.0f} "
                           f"{n / r['cpu']:10.0f} {r['wall']:7.3f} {r['cpu']:6.3f} "
@@ -153,7 +154,7 @@ def agreement(args, base_root: str | None, tmp: Path) -> None:
 
     n = args.agree
     rels = releases(n, seed=7)
-    print(f"agreement: {n} releases (seed 7) through the batch and through single runs "
+    print(f"agreement: {n} releases (seed 7) through the batch (tol {args.tol:g}) and single runs "
           f"(simulate_rigid defaults: dopri5, rtol 1e-6)")
     keys = ("distance_m", "flight_time_s", "max_height_m")
     for disc in args.disc.split(","):
@@ -165,7 +166,7 @@ def agreement(args, base_root: str | None, tmp: Path) -> None:
         for label, root in [("current", str(ROOT))] + ([("baseline", base_root)]
                                                         if base_root else []):
             dump = str(tmp / f"{label}-{disc}.npz")
-            run_child(root, disc, n, 1, 1, seed=7, dump=dump)
+            run_child(root, disc, n, 1, 1, seed=7, dump=dump, tol=args.tol)
             z = np.load(dump)
             out[label] = np.stack([z[k] for k in keys], axis=1)
             if not z["landed"].all():
@@ -247,6 +248,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", default="1,2", help="processes (comma separated)")
     ap.add_argument("--disc", default=DISCS, help=f"discs (comma separated; default {DISCS})")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--tol", type=float, default=1e-5,
+                    help="the batch's step-control tolerance (default 1e-5, simulate_batch's)")
     ap.add_argument("--baseline", metavar="REV", help="also run the host package of git REV")
     ap.add_argument("--agree", type=int, default=0, metavar="N",
                     help="compare N releases with single runs (and the baseline)")
