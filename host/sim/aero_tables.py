@@ -275,6 +275,8 @@ class FusedTables:
         # rows q * 4 + p: coefficient of s^p t^q, columns: the flat patch index
         self.patch = np.ascontiguousarray(
             patch.transpose(3, 2, 0, 1).reshape(16, -1))
+        self._cap = 0                                     # width of the gather arrays
+        self._g1 = self._g2 = np.empty((0, 0))
 
     def reserve(self, width: int) -> None:
         """Allocate the gather arrays for evaluations of up to ``width`` points."""
@@ -291,7 +293,7 @@ class FusedTables:
     def evaluate_into(self, alpha: np.ndarray, adv: np.ndarray, out: np.ndarray) -> None:
         """CL, CD, CM, CRr at alpha and adv (arrays of one length n) into rows 0-3 of out."""
         n = alpha.size
-        if getattr(self, "_cap", -1) < n:
+        if self._cap < n:
             self.reserve(n)
         xc = np.minimum(np.maximum(alpha, self.u_lo), self.u_hi)
         idx = np.searchsorted(self.union, xc, side="right")

@@ -1,8 +1,9 @@
-"""The rigid model's derivative fused for the batch: few numpy calls per evaluation.
+"""The rigid model's derivative fused for the batch: fewer numpy calls, no large temporaries.
 
 `BatchRates(p)(Y)` is ``host.sim.rigid.core_rates`` for the (12, N) columns of
 the batch (position, velocity, disc axis, angular momentum), written on
-(3, N) blocks so that one numpy call serves three components, with the
+(3, N) blocks so that one numpy call serves three components, into work
+arrays allocated once (views of them as the batch narrows), with the
 coefficient laws of ``"hummel"`` and ``"tables"`` inlined:
 
 - the tables (CL, CD, CM and CRr) are evaluated together by
@@ -13,10 +14,12 @@ coefficient laws of ``"hummel"`` and ``"tables"`` inlined:
 
 Each quantity is computed with the same floating-point operations in the same
 order as in ``core_rates`` (sums of three products as (a + b) + c, products
-and quotients as written there), so the two agree to the last bit except
-where numpy's vectorised ``sqrt``/``arctan2``/``sin`` would differ from
-themselves; tests/host/test_sim_batch_rates.py checks the agreement. The
-seed law and ``aero_on=False`` use ``core_rates`` itself.
+and quotients as written there; in places the operands of an addition or a
+multiplication are swapped, which IEEE arithmetic gives exactly the same
+result for), so the two agree to the last bit;
+tests/host/test_sim_batch_fused.py checks that for both laws, with and
+without the blend, in constant and log wind. The seed law and
+``aero_on=False`` use ``core_rates`` itself.
 """
 
 from __future__ import annotations
