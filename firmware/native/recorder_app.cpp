@@ -272,35 +272,37 @@ int runServe(const Options& o) {
             r.clock.set(uint32_t(o.power_cut_at_us));
             r.rec.poll();
             r.card.powerCut();
-            port.pump();
+            port.drain(1000);
             return rc;  // as if the power went: no clean stop
         }
         r.clock.set(uint32_t(now));
         r.rec.poll();
         // Several protocol slices per loop: a file transfer is not limited
-        // by the loop's sleep.
-        for (int k = 0; k < 64; ++k) {
+        // by the loop's sleep; the port's writer thread sends while they run.
+        for (int k = 0; k < 256; ++k) {
             proto.poll();
-            if (!port.pump()) g_stop = 1;
-            if (proto.idle() || port.writeSpace() < Protocol::kMaxOutLine) break;
+            if (proto.idle() || port.writeSpace() < Protocol::kOutBuf) break;
         }
+        if (!port.pump()) g_stop = 1;
         if (now >= limit_us) break;
         if (port.inputClosed() && proto.idle() && !port.outputPending()) break;
-        // Sleep until input, output room, or the next tick (at most 2 ms).
-        struct pollfd fds[2];
-        int nfds = 0;
-        if (!port.inputClosed()) fds[nfds++] = {in_fd, POLLIN, 0};
-        if (port.outputPending()) fds[nfds++] = {out_fd, POLLOUT, 0};
-        if (proto.idle() || port.outputPending()) {
-            ::poll(fds, nfds, 2);
+        // Sleep until input or the next tick (at most 2 ms) when there is
+        // nothing to do, or until the port has room for the protocol's
+        // output when that is what it waits for.
+        if (proto.idle()) {
+            struct pollfd fds[1] = {{in_fd, POLLIN, 0}};
+            ::poll(fds, port.inputClosed() ? 0 : 1, 2);
+        } else if (port.writeSpace() < Protocol::kOutBuf) {
+            port.waitForRoom(Protocol::kOutBuf, 2);
         }
     }
     r.finish(r.rec.status().t_us, cfg, o.stall_ms);
     for (int k = 0; k < 1000 && !proto.idle(); ++k) {
         proto.poll();
         port.pump();
+        port.waitForRoom(Protocol::kOutBuf, 2);
     }
-    port.pump();
+    port.drain(1000);
     if (o.trim) r.card.trimCreated();
     if (!o.quiet) printSummary(stderr, r, rows, csv.bytesRead(), 0.0);
     if (slave_keep >= 0) ::close(slave_keep);

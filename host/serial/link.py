@@ -163,6 +163,8 @@ class SerialLink:
 
     def _as_reply_line(self, raw: bytearray) -> str | None:
         """A text line read raw, as ``_next_reply_line`` gives it (None: set aside)."""
+        if raw[:1] == _FRAME_START:
+            raise _StaleFrame(f"a binary frame outside a transfer ({len(raw)} bytes)")
         try:
             line = raw.decode("ascii").rstrip("\r")
         except UnicodeDecodeError as exc:
@@ -269,7 +271,9 @@ class SerialLink:
                 line = self._next_reply_line(deadline)
             except _NonAscii as exc:  # noise from before, or another protocol
                 skipped.append(str(exc))
-                heard += 1
+                # (a frame of a transfer an earlier client left running is
+                # the recorder's own output, however many come)
+                heard += not isinstance(exc, _StaleFrame)
                 continue
             except LinkError as exc:
                 if heard or self._buf or self._lines or skipped or self.notes:
@@ -560,6 +564,13 @@ def _open_failure(device: str, exc: BaseException) -> str:
 
 class _NonAscii(LinkError):
     pass
+
+
+class _StaleFrame(_NonAscii):  # a bget frame where a text line was due
+    pass
+
+
+_FRAME_START = bytes([FRAME_SYNC])
 
 
 class _LongLine(LinkError):  # a line past MAX_LINE: dropped, like a non-ASCII one

@@ -793,7 +793,7 @@ TEST_CASE("protocol on the real recorder: command checksums; a damaged line chan
     r.port.in += "id\n";
     r.run(2);
     CHECK(r.port.out.rfind("ok id device=dfr fw=", 0) == 0);
-    CHECK(r.port.out.find(" build=test cmd_checksum=1 bget=512\n") != std::string::npos);
+    CHECK(r.port.out.find(" build=test cmd_checksum=1 bget=512 bget_max=16384\n") != std::string::npos);
 
     // Wrong checksums: refused, nothing happens.
     r.port.out.clear();

@@ -774,7 +774,7 @@ TEST_CASE("checksum: ok id says cmd_checksum=1 after the other keys") {
     const auto out = r.cmd("id\n");
     REQUIRE(out.size() == 1);
     CHECK(out[0] ==
-          "ok id device=dfr fw=9.8.7 protocol=1 card_format=1 build=test cmd_checksum=1 bget=512");
+          "ok id device=dfr fw=9.8.7 protocol=1 card_format=1 build=test cmd_checksum=1 bget=512 bget_max=16384");
 }
 
 TEST_CASE("checksum: a valid suffix (upper or lower case hex) runs the command") {

@@ -4,24 +4,31 @@ namespace dfr {
 
 namespace {
 
-// One table entry per 4-bit nibble: 64 bytes of flash instead of 1 KB for a
-// byte-wide table, at two table steps per byte.
-const uint32_t kNibbleTable[16] = {
-    0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u,
-    0x4DB26158u, 0x5005713Cu, 0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu,
-    0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu,
+// One table entry per byte value: the CRC register's step for 8 bits at once
+// (1 KB of flash, built by the compiler). The nibble table it replaced (64 B)
+// took two dependent table steps per byte; the native recorder spent 45 % of
+// a `bget` in it (perf, docs/benchmarks.md "bench_pull").
+struct ByteTable {
+    uint32_t t[256];
+    constexpr ByteTable() : t{} {
+        for (uint32_t b = 0; b < 256; ++b) {
+            uint32_t c = b;
+            for (int k = 0; k < 8; ++k) c = (c & 1u) ? (c >> 1) ^ 0xEDB88320u : c >> 1;
+            t[b] = c;
+        }
+    }
 };
+
+constexpr ByteTable kTable{};
+static_assert(kTable.t[1] == 0x77073096u && kTable.t[255] == 0x2D02EF8Du,
+              "CRC-32 table (reflected 0xEDB88320)");
 
 }  // namespace
 
 uint32_t crc32Update(uint32_t crc, const void* data, size_t n) {
     const uint8_t* p = static_cast<const uint8_t*>(data);
     uint32_t c = ~crc;
-    for (size_t i = 0; i < n; ++i) {
-        c ^= p[i];
-        c = (c >> 4) ^ kNibbleTable[c & 0x0Fu];
-        c = (c >> 4) ^ kNibbleTable[c & 0x0Fu];
-    }
+    for (size_t i = 0; i < n; ++i) c = (c >> 8) ^ kTable.t[(c ^ p[i]) & 0xFFu];
     return ~c;
 }
 

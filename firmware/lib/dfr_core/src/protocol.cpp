@@ -181,7 +181,8 @@ void Protocol::poll() {
         stepJob();
         if (job_ == Job::None) reportDropped(false);
     }
-    if (stream_every_ != 0 && roomForLines(1)) stepStream();
+    // (never inside a frame that goes out a sector at a time)
+    if (stream_every_ != 0 && frame_left_ == 0 && roomForLines(1)) stepStream();
     flush();
 }
 
@@ -255,6 +256,7 @@ void Protocol::reportDropped(bool by_ctrl_c) {
 }
 
 void Protocol::abortJob() {
+    endPartialFrame();
     Line l;
     if (job_ == Job::Get) {
         l.text("err aborted get ").text(job_name_).text(" stopped at offset ").u64(job_offset_)
@@ -372,7 +374,7 @@ void Protocol::cmdId() {
     Line l;
     l.text("ok id").kv("device", id.device).kv("fw", id.fw_version).kv("protocol", kProtocolVersion)
         .kv("card_format", id.card_format).kv("build", id.build).kv("cmd_checksum", 1u)
-        .kv("bget", kBinChunkBytes);
+        .kv("bget", kBinChunkBytes).kv("bget_max", kBinMaxFrameBytes);
     emit(l.data(), l.size());
     ++counters_.commands_ok;
 }
@@ -411,9 +413,10 @@ void Protocol::cmdGet(char** argv, int argc, bool binary) {
         error("bad_argument", "get needs a file name: get NAME [OFFSET [LENGTH]]");
         return;
     }
-    if (argc > 3) {
+    if (argc > (binary ? 4 : 3)) {
         ++counters_.bad_args;
-        error("bad_argument", "too many arguments: get NAME [OFFSET [LENGTH]]");
+        error("bad_argument", binary ? "too many arguments: bget NAME [OFFSET [LENGTH [FRAME]]]"
+                                     : "too many arguments: get NAME [OFFSET [LENGTH]]");
         return;
     }
     if (!protoValidName(argv[0])) {
@@ -427,9 +430,18 @@ void Protocol::cmdGet(char** argv, int argc, bool binary) {
         error("bad_argument", "OFFSET must be a decimal byte count, got ", argv[1]);
         return;
     }
-    if (argc >= 3 && (!protoParseU32(argv[2], length) || length == 0)) {
+    // LENGTH `-`: to the end, as without it (so that FRAME can follow)
+    const bool bounded = argc >= 3 && !(argv[2][0] == '-' && argv[2][1] == '\0');
+    if (bounded && (!protoParseU32(argv[2], length) || length == 0)) {
         ++counters_.bad_args;
-        error("bad_argument", "LENGTH must be a positive decimal byte count, got ", argv[2]);
+        error("bad_argument", "LENGTH must be a positive decimal byte count or -, got ", argv[2]);
+        return;
+    }
+    uint32_t frame = kBinChunkBytes;
+    if (argc >= 4 &&
+        (!protoParseU32(argv[3], frame) || frame == 0 || frame > kBinMaxFrameBytes)) {
+        ++counters_.bad_args;
+        error("bad_argument", "FRAME must be a frame size from 1 to 16384 bytes, got ", argv[3]);
         return;
     }
     char name[kMaxFileName + 1];
@@ -450,7 +462,7 @@ void Protocol::cmdGet(char** argv, int argc, bool binary) {
         return;
     }
     uint32_t end = size;
-    if (argc >= 3 && length < size - offset) end = offset + length;
+    if (bounded && length < size - offset) end = offset + length;
     for (size_t k = 0; k < sizeof(job_name_); ++k) job_name_[k] = name[k];
     job_ = Job::Get;
     job_start_ = offset;
@@ -458,10 +470,12 @@ void Protocol::cmdGet(char** argv, int argc, bool binary) {
     job_end_ = end;
     job_crc_ = 0;
     job_binary_ = binary;
+    job_frame_ = frame;
+    frame_left_ = 0;
     Line l;
     l.text("begin").kv("name", name).kv("offset", offset).kv("length", end - offset)
         .kv("size", size);
-    if (binary) l.kv("frames", kBinChunkBytes);
+    if (binary) l.kv("frames", frame);
     emit(l.data(), l.size());
     ++counters_.commands_ok;
 }
@@ -489,6 +503,9 @@ void Protocol::cmdDelete(char** argv, int argc) {
     emit(l.data(), l.size());
     ++counters_.commands_ok;
 }
+
+static_assert(Protocol::kBinMaxFrameBytes == 16384, "cmdGet's error message names the limit");
+static_assert(Protocol::kBinMaxFrameBytes <= 0xFFFF, "the frame's length field is 16 bits");
 
 static_assert(kMinRate_hz == 10 && kMaxRate_hz == 400, "cmdRate's error message names the limits");
 
@@ -610,36 +627,94 @@ void Protocol::stepJob() {
     stepGet();
 }
 
+static_assert((Protocol::kOutBuf & (Protocol::kOutBuf - 1)) == 0, "the ring wraps by masking");
+static_assert(Protocol::kMaxBinFrame <= Protocol::kOutBuf, "a frame step must fit the output ring");
+static_assert(Protocol::kBinChunkBytes <= Protocol::kBinMaxFrameBytes, "the default frame is allowed");
+
 void Protocol::putByte(uint8_t b) {
-    out_[(out_head_ + out_used_) % kOutBuf] = b;
+    out_[(out_head_ + out_used_) & (kOutBuf - 1)] = b;
     ++out_used_;
 }
 
-static_assert(Protocol::kMaxBinFrame <= Protocol::kOutBuf, "a frame must fit the output ring");
-static_assert(Protocol::kBinChunkBytes <= 0xFFFF, "the frame's length field is 16 bits");
-
-void Protocol::emitFrame(uint32_t offset, const uint8_t* data, uint32_t n) {
-    // Only called with kMaxBinFrame bytes free in the ring. The CRC-32 covers
-    // the header too: a damaged offset or length is caught like a damaged byte.
-    uint8_t head[kBinFrameHeader];
-    for (int k = 0; k < 4; ++k) head[k] = static_cast<uint8_t>(offset >> (8 * k));
-    head[4] = static_cast<uint8_t>(n);
-    head[5] = static_cast<uint8_t>(n >> 8);
-    const uint32_t crc = crc32Update(crc32(head, sizeof head), data, n);
-    uint8_t tail[4];
-    for (int k = 0; k < 4; ++k) tail[k] = static_cast<uint8_t>(crc >> (8 * k));
-    auto put = [this](uint8_t b) {
-        if (binEscaped(b)) {
-            putByte(kBinEscape);
+void Protocol::putStuffed(const uint8_t* p, size_t n) {
+    // Only called with 2 * n bytes free in the ring. Every escaped byte is
+    // below 0x20, so text costs one compare per byte.
+    size_t t = (out_head_ + out_used_) & (kOutBuf - 1);
+    const size_t start = out_used_;
+    size_t used = start;
+    for (size_t k = 0; k < n; ++k) {
+        uint8_t b = p[k];
+        if (b < 0x20 && binEscaped(b)) {
+            out_[t] = kBinEscape;
+            t = (t + 1) & (kOutBuf - 1);
+            ++used;
             b ^= 0x40;
         }
-        putByte(b);
-    };
-    putByte(kBinSync);
-    for (size_t k = 0; k < kBinFrameHeader; ++k) put(head[k]);
-    for (uint32_t k = 0; k < n; ++k) put(data[k]);
-    for (size_t k = 0; k < 4; ++k) put(tail[k]);
+        out_[t] = b;
+        t = (t + 1) & (kOutBuf - 1);
+        ++used;
+    }
+    out_used_ = used;
+}
+
+void Protocol::endPartialFrame() {
+    // A frame cut short (Ctrl-C, a failed read) ends with its line end, so
+    // the next line starts on its own; its receiver finds it short.
+    if (frame_left_ == 0) return;
     putByte('\n');
+    frame_left_ = 0;
+}
+
+void Protocol::stepFrame() {
+    // One sector (at most kBinChunkBytes) of the frame under way, starting a
+    // frame first when none is: its header before, its CRC-32 and line end
+    // after its last byte. A 512-byte frame is one step, so it goes into the
+    // ring whole. The CRC covers the header too: a damaged offset or length
+    // is caught like a damaged byte.
+    if (kOutBuf - out_used_ < kMaxBinFrame) return;  // wait for room
+    const bool starting = frame_left_ == 0;
+    uint32_t left = frame_left_;
+    if (starting) {
+        left = job_end_ - job_offset_;
+        if (left > job_frame_) left = job_frame_;
+    }
+    uint8_t chunk[kBinChunkBytes];
+    const uint32_t want = left < kBinChunkBytes ? left : kBinChunkBytes;
+    uint32_t got = 0;
+    const ProtoResult r = target_.readFile(job_name_, job_offset_, chunk, want, got);
+    if (r != ProtoResult::Ok || got == 0 || got > want) {
+        endPartialFrame();
+        Line l;
+        l.text("err io reading ").text(job_name_).text(" failed at offset ").u64(job_offset_);
+        if (r == ProtoResult::Ok) l.text(" (file shorter than announced)");
+        emit(l.data(), l.size());
+        ++counters_.errors;
+        job_ = Job::None;
+        return;
+    }
+    if (starting) {
+        if (got < want) left = got;  // a short read: a short frame (as a 512-byte one always was)
+        uint8_t head[kBinFrameHeader];
+        for (int k = 0; k < 4; ++k) head[k] = static_cast<uint8_t>(job_offset_ >> (8 * k));
+        head[4] = static_cast<uint8_t>(left);
+        head[5] = static_cast<uint8_t>(left >> 8);
+        putByte(kBinSync);
+        putStuffed(head, sizeof head);
+        frame_crc_ = crc32(head, sizeof head);
+    }
+    // A short read later in a large frame: its rest comes next step (a file
+    // that ends early is an `err io` above, the frame cut short).
+    frame_crc_ = crc32Update(frame_crc_, chunk, got);
+    job_crc_ = crc32Update(job_crc_, chunk, got);
+    putStuffed(chunk, got);
+    job_offset_ += got;
+    frame_left_ = left - got;
+    if (frame_left_ != 0) return;
+    uint8_t tail[4];
+    for (int k = 0; k < 4; ++k) tail[k] = static_cast<uint8_t>(frame_crc_ >> (8 * k));
+    putStuffed(tail, sizeof tail);
+    putByte('\n');
+    ++counters_.chunks;
 }
 
 void Protocol::stepGet() {
@@ -651,11 +726,13 @@ void Protocol::stepGet() {
         job_ = Job::None;
         return;
     }
-    if (job_binary_ && kOutBuf - out_used_ < kMaxBinFrame) return;  // wait for room
-    uint8_t chunk[kBinChunkBytes];
-    const uint32_t most = job_binary_ ? kBinChunkBytes : kChunkBytes;
+    if (job_binary_) {
+        stepFrame();
+        return;
+    }
+    uint8_t chunk[kChunkBytes];
     uint32_t want = job_end_ - job_offset_;
-    if (want > most) want = most;
+    if (want > kChunkBytes) want = kChunkBytes;
     uint32_t got = 0;
     const ProtoResult r = target_.readFile(job_name_, job_offset_, chunk, want, got);
     if (r != ProtoResult::Ok || got == 0 || got > want) {
@@ -667,12 +744,6 @@ void Protocol::stepGet() {
         return;
     }
     job_crc_ = crc32Update(job_crc_, chunk, got);
-    if (job_binary_) {
-        emitFrame(job_offset_, chunk, got);
-        job_offset_ += got;
-        ++counters_.chunks;
-        return;
-    }
     const uint32_t crc = crc32(chunk, got);
     l.text("data ").u64(job_offset_).ch(' ').hexDigits(crc, 8).ch(' ');
     for (uint32_t k = 0; k < got; ++k) l.hexDigits(chunk[k], 2);

@@ -128,13 +128,21 @@ public:
     static constexpr uint32_t kChunkBytes = 64;       // file bytes per `data` line
     // `bget`: file bytes per binary frame, and the longest frame on the wire
     // (every byte of header, payload and CRC stuffed, plus sync and line end).
-    static constexpr uint32_t kBinChunkBytes = 512;   // a card sector
+    static constexpr uint32_t kBinChunkBytes = 512;   // a card sector: the default frame
+    // The largest frame a client may ask for (`bget NAME OFFSET LENGTH FRAME`,
+    // announced as `bget_max=` in `id`). A frame larger than a sector goes
+    // out a sector per poll (its CRC runs along), so it needs no more RAM.
+    static constexpr uint32_t kBinMaxFrameBytes = 16384;
     static constexpr size_t kBinFrameHeader = 6;      // offset u32 LE, length u16 LE
+    // The most one poll adds to the ring for `bget`: a whole 512-byte frame,
+    // or one sector of a larger frame with its header or its CRC and line end
+    // (every byte stuffed).
     static constexpr size_t kMaxBinFrame = 2 + 2 * (kBinFrameHeader + kBinChunkBytes + 4);
     static constexpr uint8_t kBinSync = 0x02;         // STX: first byte of a frame
     static constexpr uint8_t kBinEscape = 0x1B;       // ESC: the next byte is XOR 0x40
     static constexpr size_t kMaxOutLine = 480;        // longest line we emit, with '\n'
     static constexpr size_t kOutBuf = 2048;           // output ring: > 2 longest lines, > a frame
+                                                      // (a power of two: indices wrap by masking)
     static constexpr size_t kMaxInputPerPoll = 64;
     static constexpr uint32_t kMaxStreamEvery = 1000;
 
@@ -202,8 +210,10 @@ private:
     void cmdStatus();
     void cmdGet(char** argv, int argc, bool binary);
     void stepGet();
-    void emitFrame(uint32_t offset, const uint8_t* data, uint32_t n);
+    void stepFrame();
+    void putStuffed(const uint8_t* p, size_t n);
     void putByte(uint8_t b);
+    void endPartialFrame();
     void cmdDelete(char** argv, int argc);
     void cmdRate(char** argv, int argc);
     void cmdStream(char** argv, int argc);
@@ -228,6 +238,10 @@ private:
     uint32_t job_session_ = 0;  // header: the session it describes
     bool job_recording_ = false;
     bool job_binary_ = false;   // get: frames (bget) instead of data lines
+    uint32_t job_frame_ = 0;    // bget: the largest payload of a frame
+    uint32_t frame_left_ = 0;   // bget: payload bytes of the frame under way not yet sent
+                                // (0: between frames)
+    uint32_t frame_crc_ = 0;    // bget: CRC-32 of that frame's header and payload so far
 
     // Input read during a multi-line reply (so that a Ctrl-C behind it is
     // still seen), parsed when the reply ends. Past kHeldBytes, input is
