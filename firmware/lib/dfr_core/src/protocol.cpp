@@ -471,11 +471,13 @@ void Protocol::cmdGet(char** argv, int argc, bool binary) {
     job_crc_ = 0;
     job_binary_ = binary;
     job_frame_ = frame;
+    job_flip_ = argc >= 4 ? kBinFlip : 0;  // FRAME given: the flipped frames
     frame_left_ = 0;
     Line l;
     l.text("begin").kv("name", name).kv("offset", offset).kv("length", end - offset)
         .kv("size", size);
     if (binary) l.kv("frames", frame);
+    if (job_flip_ != 0) l.kv("flip", job_flip_);
     emit(l.data(), l.size());
     ++counters_.commands_ok;
 }
@@ -636,14 +638,14 @@ void Protocol::putByte(uint8_t b) {
     ++out_used_;
 }
 
-void Protocol::putStuffed(const uint8_t* p, size_t n) {
+void Protocol::putStuffed(const uint8_t* p, size_t n, uint8_t flip) {
     // Only called with 2 * n bytes free in the ring. Every escaped byte is
     // below 0x20, so text costs one compare per byte.
     size_t t = (out_head_ + out_used_) & (kOutBuf - 1);
     const size_t start = out_used_;
     size_t used = start;
     for (size_t k = 0; k < n; ++k) {
-        uint8_t b = p[k];
+        uint8_t b = p[k] ^ flip;
         if (b < 0x20 && binEscaped(b)) {
             out_[t] = kBinEscape;
             t = (t + 1) & (kOutBuf - 1);
@@ -699,20 +701,20 @@ void Protocol::stepFrame() {
         head[4] = static_cast<uint8_t>(left);
         head[5] = static_cast<uint8_t>(left >> 8);
         putByte(kBinSync);
-        putStuffed(head, sizeof head);
+        putStuffed(head, sizeof head, job_flip_);
         frame_crc_ = crc32(head, sizeof head);
     }
     // A short read later in a large frame: its rest comes next step (a file
     // that ends early is an `err io` above, the frame cut short).
     frame_crc_ = crc32Update(frame_crc_, chunk, got);
     job_crc_ = crc32Update(job_crc_, chunk, got);
-    putStuffed(chunk, got);
+    putStuffed(chunk, got, job_flip_);
     job_offset_ += got;
     frame_left_ = left - got;
     if (frame_left_ != 0) return;
     uint8_t tail[4];
     for (int k = 0; k < 4; ++k) tail[k] = static_cast<uint8_t>(frame_crc_ >> (8 * k));
-    putStuffed(tail, sizeof tail);
+    putStuffed(tail, sizeof tail, job_flip_);
     putByte('\n');
     ++counters_.chunks;
 }

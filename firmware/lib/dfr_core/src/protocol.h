@@ -132,7 +132,10 @@ public:
     // The largest frame a client may ask for (`bget NAME OFFSET LENGTH FRAME`,
     // announced as `bget_max=` in `id`). A frame larger than a sector goes
     // out a sector per poll (its CRC runs along), so it needs no more RAM.
+    // Frames asked for with FRAME have their bytes XOR kBinFlip before the
+    // stuffing: card text (ASCII) then needs no escape at all.
     static constexpr uint32_t kBinMaxFrameBytes = 16384;
+    static constexpr uint8_t kBinFlip = 0x80;
     static constexpr size_t kBinFrameHeader = 6;      // offset u32 LE, length u16 LE
     // The most one poll adds to the ring for `bget`: a whole 512-byte frame,
     // or one sector of a larger frame with its header or its CRC and line end
@@ -211,7 +214,7 @@ private:
     void cmdGet(char** argv, int argc, bool binary);
     void stepGet();
     void stepFrame();
-    void putStuffed(const uint8_t* p, size_t n);
+    void putStuffed(const uint8_t* p, size_t n, uint8_t flip);
     void putByte(uint8_t b);
     void endPartialFrame();
     void cmdDelete(char** argv, int argc);
@@ -239,6 +242,7 @@ private:
     bool job_recording_ = false;
     bool job_binary_ = false;   // get: frames (bget) instead of data lines
     uint32_t job_frame_ = 0;    // bget: the largest payload of a frame
+    uint8_t job_flip_ = 0;      // bget: XOR applied to frame bytes before stuffing (0 or 0x80)
     uint32_t frame_left_ = 0;   // bget: payload bytes of the frame under way not yet sent
                                 // (0: between frames)
     uint32_t frame_crc_ = 0;    // bget: CRC-32 of that frame's header and payload so far
