@@ -43,6 +43,11 @@ from host.serial.transfer import FRAME_SYNC, ChunkedGet, Step, Transfer, Verdict
 
 log = logging.getLogger(__name__)
 
+# The frame this host asks for when the recorder takes FRAME (``bget_max`` in
+# its ``id``): 16 KB frames cost the host 1/32 of the per-frame work of
+# 512-byte ones (docs/benchmarks.md, "bench_pull"); the recorder's limit wins.
+PREFERRED_FRAME = 16384
+
 
 class SerialLink:
     """The recorder on the other end of ``port``."""
@@ -61,6 +66,13 @@ class SerialLink:
         # binary chunks (``bget``) when the recorder announces them; False: hex always
         self.binary = True
         self.supports_binary = False
+        # the largest frame the recorder takes for ``bget ... FRAME`` (its
+        # ``bget_max``; 0: it takes no FRAME, frames are 512 bytes)
+        self.frame_max = 0
+        # the frame this host asks for when the recorder takes FRAME (the
+        # smaller of the two); None: never send FRAME
+        self.frame_bytes: int | None = PREFERRED_FRAME
+        self.max_line = MAX_LINE  # longer lines are dropped (see _read_raw)
 
     # ---- opening -------------------------------------------------------
     @classmethod
@@ -131,9 +143,9 @@ class SerialLink:
         while True:
             if self._lines:
                 return self._lines.popleft()
-            if len(self._buf) > MAX_LINE:
+            if len(self._buf) > self.max_line:
                 self._buf.clear()  # dropped, so the next line can be read
-                raise _LongLine(f"line longer than {MAX_LINE} bytes from the recorder")
+                raise _LongLine(f"line longer than {self.max_line} bytes from the recorder")
             if time.monotonic() > deadline:
                 raise _Timeout(f"no reply from the recorder within {self.timeout_s:g} s")
             try:
@@ -306,7 +318,19 @@ class SerialLink:
         self.checksums = ident.get("cmd_checksum") == 1
         bget = ident.get("bget")
         self.supports_binary = isinstance(bget, int) and bget > 0
+        most = ident.get("bget_max")
+        self.frame_max = most if self.supports_binary and isinstance(most, int) else 0
+        # a frame line: sync, every byte of header, payload and CRC stuffed, LF
+        self.max_line = max(MAX_LINE, 2 + 2 * (10 + min(self.frame_max, 0xFFFF)))
         return skipped
+
+    def _frame(self, binary: bool) -> int | None:
+        """The FRAME to ask for: the smaller of the host's wish and the
+        recorder's ``bget_max``; None when either has none (older firmware:
+        ``bget`` without FRAME, 512-byte frames)."""
+        if not binary or not self.frame_max or not self.frame_bytes:
+            return None
+        return min(self.frame_bytes, self.frame_max)
 
     def send_raw(self, data: bytes) -> None:
         """Write bytes as they are (for tests and terminals); call sync() after."""
@@ -467,7 +491,8 @@ class SerialLink:
             binary = self.binary and self.supports_binary
         fetch = ChunkedGet(name, offset, length, out=out, trim_blank=trim_blank,
                            max_resumes=max_resumes, progress=progress,
-                           sector_prefix=sector_prefix, binary=binary)
+                           sector_prefix=sector_prefix, binary=binary,
+                           frame=self._frame(binary))
         while (request := fetch.request()) is not None:
             verdict = self._serve(fetch, request)
             if verdict.step is Step.RETRY:

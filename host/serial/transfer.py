@@ -77,6 +77,17 @@ def _is_blank(block: bytes | bytearray) -> bool:
     return block.count(0) == len(block) or block.count(0xFF) == len(block)
 
 
+def _first_blank_sector(data: bytes) -> int | None:
+    """Where the first blank sector of ``data`` (whole sectors) starts, or
+    None. Card text holds no NUL and no 0xFF byte: two scans say so."""
+    if 0 not in data and 0xFF not in data:
+        return None
+    for i in range(0, len(data), SECTOR_BYTES):
+        if _is_blank(data[i:i + SECTOR_BYTES]):
+            return i
+    return None
+
+
 FRAME_SYNC = 0x02        # the first byte of a ``bget`` frame line (STX)
 _ESC = 0x1B
 # stuffed bytes (ESC, b ^ 0x40) back to what they were; ESC itself last, so a
@@ -86,29 +97,41 @@ _UNSTUFF.append((bytes([_ESC, _ESC ^ 0x40]), bytes([_ESC])))
 _LF_STUFFED = bytes([_ESC, 0x0A ^ 0x40])
 _FRAME = struct.Struct("<IH")
 _CRC = struct.Struct("<I")
+FRAME_DEFAULT = 512      # the payload of a frame when ``bget`` is asked without FRAME
+FLIP = 0x80              # frames asked for with FRAME: every byte XOR this before stuffing
+_UNFLIP = bytes(b ^ FLIP for b in range(256))
 
 
-def parse_frame(raw: bytes | bytearray, pos: int) -> tuple[int, bytes] | str:
+def parse_frame(raw: bytes | bytearray, pos: int,
+                flip: bool = False) -> tuple[int, bytes] | str:
     """(offset, bytes) of a ``bget`` frame line (without its line end) that
     belongs at ``pos`` and whose CRC-32 (over header and payload) matches,
-    else what is wrong with it (docs/serial-protocol.md, "bget")."""
-    body = bytes(memoryview(raw)[1:])
+    else what is wrong with it (docs/serial-protocol.md, "bget"). ``flip``:
+    a frame of a ``bget`` with FRAME (its bytes XOR 0x80 under the stuffing).
+
+    The frame is worked on in place after its sync byte (offsets + 1): at
+    most the unstuffing, the unflipping and the payload are copies."""
+    body = raw
     if _ESC in body:
         body = body.replace(_LF_STUFFED, b"\n")  # card text: most often the only one
         if _ESC in body:
             for stuffed, plain in _UNSTUFF:
                 body = body.replace(stuffed, plain)
-    if len(body) < _FRAME.size + 4:
-        return f"short frame ({len(body)} bytes)"
-    off, n = _FRAME.unpack_from(body)
-    end = _FRAME.size + n
+    if flip:
+        body = body.translate(_UNFLIP)  # (the sync byte too: it is not looked at)
+    size = len(body) - 1
+    if size < _FRAME.size + 4:
+        return f"short frame ({size} bytes)"
+    off, n = _FRAME.unpack_from(body, 1)
+    end = 1 + _FRAME.size + n
     if len(body) != end + 4:
-        return f"frame of {len(body)} bytes, its header says {end + 4}"
-    if zlib.crc32(memoryview(body)[:end]) != _CRC.unpack_from(body, end)[0]:
+        return f"frame of {size} bytes, its header says {_FRAME.size + n + 4}"
+    view = memoryview(body)
+    if zlib.crc32(view[1:end]) != _CRC.unpack_from(body, end)[0]:
         return f"CRC mismatch in the frame near offset {pos}"
     if off != pos:
         return f"chunk at offset {off}, expected {pos}"
-    return off, body[_FRAME.size:end]
+    return off, bytes(view[1 + _FRAME.size:end])
 
 
 def parse_data(words: list[str], pos: int) -> tuple[int, bytes] | str:
@@ -145,14 +168,20 @@ class ChunkedGet:
     def __init__(self, name: str, offset: int = 0, length: int | None = None, *,
                  out: BinaryIO | None = None, trim_blank: bool = False, max_resumes: int = 5,
                  progress: Callable[[int, int], None] | None = None,
-                 sector_prefix: bytes = b"", binary: bool = False) -> None:
+                 sector_prefix: bytes = b"", binary: bool = False,
+                 frame: int | None = None) -> None:
         if offset < 0 or (length is not None and length <= 0):
             raise ValueError("offset must be >= 0 and length > 0")
         if sector_prefix and (not trim_blank or len(sector_prefix) != offset % SECTOR_BYTES):
             raise ValueError("sector_prefix must be the bytes from the sector start to offset")
+        if frame is not None and (not binary or not 1 <= frame <= 0xFFFF):
+            raise ValueError("frame is for binary transfers, 1 to 65535 bytes")
         self.name = name
         self.offset = offset
         self.binary = binary       # bget (binary frames) instead of get (hex lines)
+        # bget with FRAME (frames of up to ``frame`` bytes, flipped); None: bget
+        # as the first binary firmware knows it (512-byte frames, not flipped)
+        self.frame = frame
         self.trim_blank = trim_blank
         self.max_resumes = max_resumes
         self.progress = progress
@@ -183,6 +212,8 @@ class ChunkedGet:
         self.sink.mark()
         self.req_crc = 0
         more = "" if self.end is None else f" {self.end - self.pos}"
+        if self.frame is not None:
+            return f"bget {self.name} {self.pos} {more.strip() or '-'} {self.frame}"
         return f"{'bget' if self.binary else 'get'} {self.name} {self.pos}{more}"
 
     def resume(self, reason: str) -> str | None:
@@ -250,7 +281,8 @@ class ChunkedGet:
         if (kv.get("offset") != self.pos or not isinstance(size, int)
                 or not isinstance(length, int)
                 or str(kv.get("name", "")).upper() != self.name.upper()
-                or ("frames" in kv) != self.binary):
+                or ("frames" in kv) != self.binary
+                or not self._frames_ok(kv)):
             return _retry(f"bad begin line: {line[:80]!r}")
         self.size = size
         # The recorder's length is authoritative (it clips to the file) but
@@ -262,11 +294,24 @@ class ChunkedGet:
         self.end = got_end
         return _MORE
 
+    def _frames_ok(self, kv: dict[str, int | str]) -> bool:
+        """A binary begin line's ``frames`` (and ``flip``) fit the request:
+        at most the FRAME asked for, flipped, or any size for a ``bget``
+        without FRAME (not flipped)."""
+        if not self.binary:
+            return True
+        frames = kv.get("frames")
+        if not isinstance(frames, int) or frames <= 0:
+            return False
+        if self.frame is None:
+            return "flip" not in kv
+        return frames <= self.frame and kv.get("flip") == FLIP
+
     def on_frame(self, raw: bytes | bytearray) -> Verdict:
         """One ``bget`` frame line (its first byte FRAME_SYNC)."""
         if not self.binary:
             return _retry("a binary frame during a hex transfer")
-        parsed = parse_frame(raw, self.pos)
+        parsed = parse_frame(raw, self.pos, self.frame is not None)
         if isinstance(parsed, str):
             return _retry(parsed)
         return self._on_chunk(*parsed)
@@ -315,14 +360,22 @@ class ChunkedGet:
             self.sink.write(chunk)
             self.pos = off + len(chunk)
             return True
-        if not self.sector and len(chunk) == SECTOR_BYTES and off % SECTOR_BYTES == 0:
-            # a whole sector in one chunk (a bget frame): no assembly needed
-            if _is_blank(chunk):
-                self.blank_at = off
+        whole = len(chunk) - len(chunk) % SECTOR_BYTES
+        if not self.sector and whole and off % SECTOR_BYTES == 0:
+            # whole sectors in one chunk (a bget frame): no assembly needed
+            # for them; any part-sector after them is held as below
+            head = chunk if whole == len(chunk) else chunk[:whole]
+            blank = _first_blank_sector(head)
+            if blank is not None:
+                if blank:
+                    self.sink.write(head[:blank])
+                self.blank_at = off + blank
                 return False
-            self.sink.write(chunk)
-            self.pos = off + SECTOR_BYTES
-            return True
+            self.sink.write(head)
+            self.pos = off + whole
+            if whole == len(chunk):
+                return True
+            off, chunk = off + whole, chunk[whole:]
         i = 0
         while i < len(chunk):
             boundary = ((off + i) // SECTOR_BYTES + 1) * SECTOR_BYTES

@@ -8,9 +8,12 @@ a DIR/NAME.part that is a prefix of the card's bytes and names the file on
 stderr; and the next pull over a working link completes it, fetching only
 the bytes the .part lacks.
 
-Every pull test runs in both transfer modes (``mode``): binary frames
-(``bget``, what the host uses when the recorder offers it) and hex ``data``
-lines (``--hex``, what old firmware gets).
+Every pull test runs in each transfer mode (``mode``): binary frames as the
+host asks for them from this recorder (``bin``: ``bget ... FRAME``, 16 KB
+flipped frames), binary frames as a host asks without FRAME (``bin512``:
+512-byte frames, what a host gets from firmware without ``bget_max``, and
+what an older host asks for) and hex ``data`` lines (``--hex``, what old
+firmware gets).
 
 The card holds a file the native recorder itself recorded (replayed from a
 CSV) before it was powered up for serving, stopped (``--no-start``), so its
@@ -32,6 +35,7 @@ import serial
 from native_recorder import Served
 from pty_proxy import Faults, Plan, PtyProxy
 
+import host.serial.link
 from host.card import read_card
 from host.cli import main
 from host.serial import SerialLink
@@ -102,13 +106,16 @@ def quiesce(port_path: str, quiet_s: float = 0.2, timeout_s: float = 5.0) -> Non
                     last = time.monotonic()
 
 
-MODES = {"bin": [], "hex": ["--hex"]}
-WIRE_PER_BYTE = {"bin": 1.07, "hex": 2.36}   # wire bytes per card byte of each mode
+MODES = {"bin": [], "bin512": [], "hex": ["--hex"]}
+WIRE_PER_BYTE = {"bin": 1.00, "bin512": 1.07, "hex": 2.36}  # wire bytes per card byte
 
 
 @pytest.fixture(params=sorted(MODES))
-def mode(request) -> str:
-    """The transfer mode of a pull test: "bin" (bget frames) or "hex" (data lines)."""
+def mode(request, monkeypatch) -> str:
+    """The transfer mode of a pull test: "bin" (bget with FRAME), "bin512"
+    (bget without FRAME: the host asks for no frame size) or "hex" (data lines)."""
+    if request.param == "bin512":
+        monkeypatch.setattr(host.serial.link, "PREFERRED_FRAME", None)
     return request.param
 
 
@@ -343,7 +350,7 @@ def test_a_transfer_an_earlier_client_left_running_does_not_stop_the_next_pull(
     # an earlier host asked for the whole file (1 MiB: 2.4 MB of hex lines,
     # 1.1 MB of frames) and vanished
     with serial.Serial(served.pty, timeout=0.05) as port:
-        port.write(f"{'bget' if mode == 'bin' else 'get'} {NAME}\n".encode())
+        port.write(f"{'get' if mode == 'hex' else 'bget'} {NAME}\n".encode())
         assert port.read(4096).startswith(b"begin ")
     assert pull(served.pty, tmp_path, mode=mode) == 0
     assert (tmp_path / NAME).read_bytes() == truth

@@ -45,6 +45,8 @@ class FakeDevice:
         self.bad_total_crc = False
         self.ident = "ok id device=dfr fw=0.1.0 protocol=1 card_format=1 build=fake"
         self.binary = False   # with_binary(): answers bget and says so in id
+        self.frame_max: int | None = None
+        self.frames_asked: list[int | None] = []  # the FRAME of each bget (None: none)
 
     # pyserial-like surface
     timeout = 0.01
@@ -100,9 +102,14 @@ class FakeDevice:
         else:
             self._say(f'err unknown_command "{w[0]}" (type help)')
 
-    def with_binary(self) -> FakeDevice:
+    def with_binary(self, frame_max: int | None = None) -> FakeDevice:
+        """Answers bget (256-byte frames) and says so in id; with
+        ``frame_max`` it also takes FRAME up to that (``bget_max``)."""
         self.binary = True
         self.ident += " bget=256"
+        self.frame_max = frame_max
+        if frame_max is not None:
+            self.ident += f" bget_max={frame_max}"
         return self
 
     def _get(self, args: list[str], binary: bool = False) -> None:
@@ -111,20 +118,30 @@ class FakeDevice:
             self._say(f'err not_found no such file: "{name}"')
             return
         data = self.files[name]
+        if len(args) > (4 if binary and self.frame_max else 3):
+            self._say("err bad_argument too many arguments")
+            return
+        frame = int(args[3]) if len(args) > 3 else None
+        if binary:
+            self.frames_asked.append(frame)
         off = int(args[1]) if len(args) > 1 else 0
-        end = min(len(data), off + int(args[2])) if len(args) > 2 else len(data)
+        bounded = len(args) > 2 and args[2] != "-"
+        end = min(len(data), off + int(args[2])) if bounded else len(data)
         if off > len(data):
             self._say(f"err bad_argument offset {off} is past the end of {name}")
             return
-        frames = " frames=256" if binary else ""
+        frames = f" frames={frame or 256}" if binary else ""
+        flip = 0x80 if frame else 0
+        if flip:
+            frames += " flip=128"
         self._say(f"begin name={name} offset={off} length={end - off} size={len(data)}{frames}")
         crc = 0
         pos = off
-        step = 256 if binary else CHUNK
+        step = (frame or 256) if binary else CHUNK
         while pos < end:
             chunk = data[pos:min(end, pos + step)]
             if binary:
-                pos = self._frame(pos, chunk)
+                pos = self._frame(pos, chunk, flip)
                 crc = zlib.crc32(chunk, crc)
                 if pos < 0:
                     return
@@ -151,7 +168,7 @@ class FakeDevice:
             crc ^= 1
         self._say(f"ok get name={name} offset={off} length={end - off} crc={crc:08X}")
 
-    def _frame(self, pos: int, chunk: bytes) -> int:
+    def _frame(self, pos: int, chunk: bytes, flip: int = 0) -> int:
         """Say one bget frame (docs/serial-protocol.md), with the faults keyed
         at ``pos``; the next offset, or -1 when the output stalls here."""
         at = pos
@@ -171,6 +188,7 @@ class FakeDevice:
             body = body[:8] + bytes([body[8] ^ 0x10]) + body[9:]
         stuffed = bytearray([0x02])
         for b in body:
+            b ^= flip
             if b in (0x0A, 0x0D, 0x03, 0x15, 0x18, 0x1B):
                 stuffed += bytes([0x1B, b ^ 0x40])
             else:
@@ -254,6 +272,85 @@ def test_get_resumes_from_the_last_good_offset(fault, binary):
     assert resumed.split()[2] == "1280"
 
 
+@pytest.mark.parametrize("fault", ["corrupt", "drop", "stall", "shift"])
+def test_big_frames_resume_from_the_last_good_offset(fault):
+    # bytes that are escaped in plain frames and bytes that are escaped in flipped ones
+    data = random_bytes(30000, 2) + b"\n\r\x03\x15\x18\x1b\x8a\x8d\x83\x95\x98\x9b" * 500
+    dev, link = make_link({"LOG00001.TXT": data}, timeout_s=0.2)
+    dev.with_binary(frame_max=4096)
+    link.sync()
+    getattr(dev, fault).add(8192)
+    t = link.get("LOG00001.TXT")
+    assert t.data == data and t.binary
+    assert t.resumes == 1
+    bgets = [c for c in dev.commands if c.startswith("bget ")]
+    # (the resume knows the end from the first begin line)
+    assert bgets[:2] == ["bget LOG00001.TXT 0 - 4096",
+                         f"bget LOG00001.TXT 8192 {len(data) - 8192} 4096"]
+
+
+@pytest.mark.parametrize("frame_max, host_wish, asked", [
+    (None, 16384, None),       # firmware without bget_max: bget without FRAME
+    (4096, 16384, 4096),       # the recorder's limit
+    (70000, 16384, 16384),     # the host's wish
+    (16384, None, None),       # a host told not to send FRAME
+    (16384, 700, 700),
+])
+def test_the_frame_asked_for_is_the_smaller_of_both_and_old_firmware_gets_none(
+        frame_max, host_wish, asked):
+    data = random_bytes(20000, 6)
+    dev, link = make_link({"A.TXT": data})
+    dev.with_binary(frame_max=frame_max)
+    link.frame_bytes = host_wish
+    link.sync()
+    t = link.get("A.TXT")
+    assert t.data == data and t.binary
+    assert t.crc32 == zlib.crc32(data)
+    assert dev.frames_asked == [asked]
+    assert link.get("A.TXT", offset=100, length=9000).data == data[100:9100]
+    want = "bget A.TXT 100 9000" + ("" if asked is None else f" {asked}")
+    assert dev.commands[-1] == want
+    assert link.get("A.TXT", offset=19999).data == data[19999:]
+
+
+@pytest.mark.parametrize("bad, good", [
+    ("frames=4096 flip=128", "frames=8192 flip=128"),   # bigger frames than asked for
+    ("frames=4096 flip=128", "frames=4096"),            # not flipped
+    ("frames=4096 flip=128", "frames=0 flip=128"),
+])
+def test_a_begin_line_that_does_not_fit_the_frame_asked_for_is_a_retry(bad, good):
+    dev, link = make_link({"A.TXT": random_bytes(5000, 7)}, timeout_s=0.2)
+    dev.with_binary(frame_max=4096)
+    link.sync()
+    say = dev._say
+    dev._say = lambda line: say(line.replace(bad, good))
+    with pytest.raises(LinkError, match="bad begin line"):
+        link.get("A.TXT", max_resumes=1)
+
+
+def test_big_frames_trim_at_the_first_blank_sector_and_resume_at_a_sector_start():
+    lines = b"".join(b"%d,1000,2,3*00\n" % i for i in range(700))
+    padded = lines + b"\0" * (-len(lines) % 512)
+    card = padded + b"\0" * (512 * 40)
+    for frame_max in (4096, 700):
+        dev, link = make_link({"LOG00001.TXT": card}, timeout_s=0.2)
+        dev.with_binary(frame_max=frame_max)
+        link.sync()
+        t = link.get("LOG00001.TXT", trim_blank=True)
+        assert t.trimmed and t.data == lines
+        assert t.blank_at == len(padded)
+        odd = b"ab" + b"\0" * 600 + b"cd" + b"\0" * 9000
+        dev.files["B.TXT"] = odd
+        assert link.get("B.TXT", trim_blank=True).data == b"ab" + b"\0" * 600 + b"cd"
+    # frames of 700 bytes: a damaged frame at 1400 resumes at the start of its
+    # sector (1024), so the sector is checked whole
+    dev.corrupt.add(1400)
+    t = link.get("LOG00001.TXT", trim_blank=True)
+    assert t.data == lines and t.resumes == 1
+    assert [c for c in dev.commands if c.startswith("bget LOG")][-1] == \
+        f"bget LOG00001.TXT 1024 {len(card) - 1024} 700"
+
+
 def test_a_recorder_that_does_not_announce_binary_frames_gets_hex():
     data = random_bytes(2000, 5)
     old, link = make_link({"A.TXT": data})       # an `id` without bget=: older firmware
@@ -271,9 +368,11 @@ def test_a_recorder_that_does_not_announce_binary_frames_gets_hex():
     assert new.commands[-1].startswith("get A.TXT")
 
 
-def test_pull_uses_binary_frames_when_offered_and_hex_when_asked(monkeypatch, tmp_path, capsys):
+@pytest.mark.parametrize("frame_max", [None, 16384])
+def test_pull_uses_binary_frames_when_offered_and_hex_when_asked(monkeypatch, tmp_path, capsys,
+                                                                 frame_max):
     card = _card(2000, 14)
-    dev = FakeDevice({"LOG00001.TXT": card}).with_binary()
+    dev = FakeDevice({"LOG00001.TXT": card}).with_binary(frame_max=frame_max)
     dev.stream_lines = ["s 1 2 3 4 5 6 7 8"]   # stream lines between frames too
     assert _pull(monkeypatch, dev, "-o", str(tmp_path / "b")) == 0
     assert (tmp_path / "b" / "LOG00001.TXT").read_bytes() == card.rstrip(b"\0")
