@@ -110,6 +110,7 @@ bool DirCard::syncDevice() { return true; }
 bool DirCard::writeSector(uint32_t sector, const uint8_t* src) { return writeSectors(sector, src, 1); }
 
 bool DirCard::writeSectors(uint32_t sector, const uint8_t* src, size_t ns) {
+    dropReadAhead();
     if (isBusy()) ++writes_while_busy_;  // the logger must never do this
     if (stuck_ || miso_low_) return false;   // SdFat's write timeout
     ++writes_;
@@ -179,16 +180,38 @@ Status DirCard::openRead(const char* name, uint32_t& size_bytes) {
 int32_t DirCard::readAt(uint32_t offset, uint8_t* dst, uint32_t len) {
     if (read_fd_ < 0) return -1;
     if (len > 0x7FFFFFFFu) len = 0x7FFFFFFFu;
+    const auto now = std::chrono::steady_clock::now();
+    if (ahead_len_ != 0 && now - ahead_at_ > std::chrono::milliseconds(10)) dropReadAhead();
+    if (len <= kReadAhead && !(offset >= ahead_off_ && offset - ahead_off_ < ahead_len_ &&
+                               ahead_len_ - (offset - ahead_off_) >= len)) {
+        ahead_.resize(kReadAhead);
+        const ssize_t k = ::pread(read_fd_, ahead_.data(), kReadAhead, off_t(offset));
+        if (k < 0) {
+            dropReadAhead();
+            return -1;
+        }
+        ahead_off_ = offset;
+        ahead_len_ = uint32_t(k);
+        ahead_at_ = now;
+    }
+    if (len <= kReadAhead) {
+        const uint32_t at = offset - ahead_off_;
+        const uint32_t n = ahead_len_ - at < len ? ahead_len_ - at : len;
+        std::memcpy(dst, ahead_.data() + at, n);
+        return int32_t(n);
+    }
     const ssize_t k = ::pread(read_fd_, dst, len, off_t(offset));
     return k < 0 ? -1 : int32_t(k);
 }
 
 void DirCard::closeRead() {
+    dropReadAhead();
     if (read_fd_ >= 0) ::close(read_fd_);
     read_fd_ = -1;
 }
 
 Status DirCard::remove(const char* name) {
+    dropReadAhead();
     if (!protoValidName(name)) return Status::NotFound;
     const std::string p = path(name);
     if (::unlink(p.c_str()) != 0) return errno == ENOENT ? Status::NotFound : Status::WriteError;
@@ -202,6 +225,7 @@ Status DirCard::remove(const char* name) {
 }
 
 Status DirCard::createContiguous(const char* name, uint32_t bytes, SectorRegion& out) {
+    dropReadAhead();
     struct stat st;
     if (::stat(dir_.c_str(), &st) != 0) return Status::Missing;
     if (!protoValidName(name)) return Status::BadArg;
@@ -243,6 +267,7 @@ std::vector<std::string> DirCard::createdFiles() const {
 }
 
 void DirCard::trimCreated() {
+    dropReadAhead();
     for (auto& r : regions_) {
         if (r.fd < 0) continue;
         struct stat st;

@@ -12,6 +12,7 @@
 // cut (nothing reaches the files any more), a card size (Full).
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -86,6 +87,15 @@ private:
     uint32_t next_free_ = 0;
     int read_fd_ = -1;
     uint32_t read_size_ = 0;
+    // Read-ahead for readAt(): the protocol reads a sector at a time, the
+    // native recorder then made a pread() per 512 bytes (a third of its CPU
+    // in a `bget`). Dropped on every write, open, delete or truncation of
+    // the card, and after 10 ms (files edited from outside).
+    static constexpr uint32_t kReadAhead = 65536;
+    std::vector<uint8_t> ahead_;
+    uint32_t ahead_off_ = 0, ahead_len_ = 0;
+    std::chrono::steady_clock::time_point ahead_at_{};
+    void dropReadAhead() { ahead_len_ = 0; }
     std::vector<FileInfo> listing_;
     bool cut_ = false;
     bool stuck_ = false, miso_low_ = false;

@@ -111,7 +111,13 @@ size_t FdPort::writeBytes(const uint8_t* p, size_t n) {
         const size_t first = n < kOut - tail ? n : kOut - tail;
         std::memcpy(out_ + tail, p, first);
         std::memcpy(out_, p + first, n - first);
-        out_len_ += n;
+        // The writer waits only on an empty buffer: wake it only then (a
+        // wake-up is a system call and a context switch).
+        if (out_len_ != 0) {
+            out_len_ += n;
+            return n;
+        }
+        out_len_ = n;
     }
     cv_.notify_all();
     return n;
@@ -154,15 +160,12 @@ bool FdPort::pump() {
 
 bool FdPort::waitForRoom(size_t n, int timeout_ms) {
     std::unique_lock<std::mutex> lk(mu_);
+    if (n > kOut) n = kOut;
     return cv_.wait_for(lk, std::chrono::milliseconds(timeout_ms),
                         [&] { return failed_ || kOut - out_len_ >= n; });
 }
 
-bool FdPort::drain(int timeout_ms) {
-    std::unique_lock<std::mutex> lk(mu_);
-    return cv_.wait_for(lk, std::chrono::milliseconds(timeout_ms),
-                        [this] { return failed_ || out_len_ == 0; });
-}
+bool FdPort::drain(int timeout_ms) { return waitForRoom(kOut, timeout_ms); }
 
 bool FdPort::outputPending() {
     std::lock_guard<std::mutex> lk(mu_);

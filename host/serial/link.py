@@ -18,6 +18,8 @@ resume and counts them in its result.
 from __future__ import annotations
 
 import logging
+import os
+import select
 import time
 from collections import deque
 from collections.abc import Callable
@@ -73,6 +75,7 @@ class SerialLink:
         # smaller of the two); None: never send FRAME
         self.frame_bytes: int | None = PREFERRED_FRAME
         self.max_line = MAX_LINE  # longer lines are dropped (see _read_raw)
+        self._fd = _nonblocking_fd(port)  # read directly when the port is one
 
     # ---- opening -------------------------------------------------------
     @classmethod
@@ -149,7 +152,7 @@ class SerialLink:
             if time.monotonic() > deadline:
                 raise _Timeout(f"no reply from the recorder within {self.timeout_s:g} s")
             try:
-                chunk = self.port.read(self._read_size())
+                chunk = self._read_some()
             except OSError as exc:  # e.g. the USB cable pulled out
                 raise LinkError(f"the link failed: {exc}") from exc
             if chunk:
@@ -158,6 +161,35 @@ class SerialLink:
                     parts = self._buf.split(b"\n")
                     self._buf = bytearray(parts.pop())
                     self._lines.extend(parts)
+
+    def _read_some(self) -> bytes:
+        """The bytes waiting, or those that come within the port's timeout.
+
+        A pyserial port on a non-blocking file descriptor (every real
+        serial port and pty) is read with one ``os.read`` while bytes are
+        waiting: pyserial's ``read`` costs a ``select``, an ``in_waiting``
+        ioctl and two copies per call, and a binary pull makes thousands
+        (a pty hands out at most 4 KB per read). Anything else: ``read``."""
+        fd = self._fd
+        if fd is None:
+            return self.port.read(self._read_size())
+        try:
+            data = os.read(fd, 65536)  # (pyserial sets VMIN 0: b"" when nothing waits)
+        except BlockingIOError:
+            data = b""
+        if data:
+            return data
+        timeout = getattr(self.port, "timeout", None)
+        ready, _, _ = select.select([fd], [], [], 0.05 if timeout is None else timeout)
+        if not ready:
+            return b""
+        try:
+            data = os.read(fd, 65536)
+        except BlockingIOError:
+            return b""
+        if not data:
+            raise OSError("the device reports data but returns none (disconnected?)")
+        return data
 
     def _read_size(self) -> int:
         """Bytes to ask for: what is waiting (so read() returns at once), at
@@ -562,6 +594,22 @@ class SerialLink:
                     break
             if time.monotonic() >= deadline:
                 return
+
+
+def _nonblocking_fd(port) -> int | None:
+    """The file descriptor of a pyserial port opened non-blocking (as
+    pyserial opens every POSIX port), else None (test doubles, other
+    streams, a descriptor that would block)."""
+    if not type(port).__module__.startswith("serial."):
+        return None
+    try:
+        import fcntl  # POSIX only (on Windows pyserial's read is used)
+
+        fd = int(port.fileno())
+        nonblocking = bool(fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_NONBLOCK)
+    except (ImportError, AttributeError, OSError, TypeError, ValueError):
+        return None
+    return fd if nonblocking else None
 
 
 def _open_failure(device: str, exc: BaseException) -> str:

@@ -230,6 +230,11 @@ class ChunkedGet:
                     f"({self.resumes} in all): {reason}")
         self.resumes += 1
         self.failures += 1
+        if self.frame is not None and self.frame > FRAME_DEFAULT:
+            # a noisy link: a damaged byte costs a whole frame, and a big frame
+            # is more often hit (16 KB at one error in 20 kB: one in two), so
+            # the rest of this transfer asks for frames half as big, down to 512
+            self.frame = max(FRAME_DEFAULT, self.frame // 2)
         log.warning("%s: %s; resuming at offset %d", self.name, reason, at)
         return None
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import random
+import re
 import struct
 import time
 import zlib
@@ -285,8 +286,9 @@ def test_big_frames_resume_from_the_last_good_offset(fault):
     assert t.resumes == 1
     bgets = [c for c in dev.commands if c.startswith("bget ")]
     # (the resume knows the end from the first begin line)
+    # (a resume halves the frame: a noisy link hits big frames more often)
     assert bgets[:2] == ["bget LOG00001.TXT 0 - 4096",
-                         f"bget LOG00001.TXT 8192 {len(data) - 8192} 4096"]
+                         f"bget LOG00001.TXT 8192 {len(data) - 8192} 2048"]
 
 
 @pytest.mark.parametrize("frame_max, host_wish, asked", [
@@ -313,17 +315,17 @@ def test_the_frame_asked_for_is_the_smaller_of_both_and_old_firmware_gets_none(
     assert link.get("A.TXT", offset=19999).data == data[19999:]
 
 
-@pytest.mark.parametrize("bad, good", [
-    ("frames=4096 flip=128", "frames=8192 flip=128"),   # bigger frames than asked for
-    ("frames=4096 flip=128", "frames=4096"),            # not flipped
-    ("frames=4096 flip=128", "frames=0 flip=128"),
+@pytest.mark.parametrize("wrong", [
+    r"frames=\g<1>0 flip=128",   # bigger frames than asked for
+    r"frames=\g<1>",             # not flipped
+    r"frames=0 flip=128",
 ])
-def test_a_begin_line_that_does_not_fit_the_frame_asked_for_is_a_retry(bad, good):
+def test_a_begin_line_that_does_not_fit_the_frame_asked_for_is_a_retry(wrong):
     dev, link = make_link({"A.TXT": random_bytes(5000, 7)}, timeout_s=0.2)
     dev.with_binary(frame_max=4096)
     link.sync()
     say = dev._say
-    dev._say = lambda line: say(line.replace(bad, good))
+    dev._say = lambda line: say(re.sub(r"frames=(\d+) flip=128", wrong, line))
     with pytest.raises(LinkError, match="bad begin line"):
         link.get("A.TXT", max_resumes=1)
 
@@ -348,7 +350,20 @@ def test_big_frames_trim_at_the_first_blank_sector_and_resume_at_a_sector_start(
     t = link.get("LOG00001.TXT", trim_blank=True)
     assert t.data == lines and t.resumes == 1
     assert [c for c in dev.commands if c.startswith("bget LOG")][-1] == \
-        f"bget LOG00001.TXT 1024 {len(card) - 1024} 700"
+        f"bget LOG00001.TXT 1024 {len(card) - 1024} 512"
+
+
+def test_each_resume_halves_the_frame_down_to_512():
+    data = random_bytes(60000, 8)
+    dev, link = make_link({"A.TXT": data}, timeout_s=0.2)
+    dev.with_binary(frame_max=16384)
+    link.sync()
+    # the first frame of each request after the first is whole, its next one damaged
+    dev.corrupt |= {16384, 24576, 28672, 30720, 31744, 32256}
+    t = link.get("A.TXT", max_resumes=10)
+    assert t.data == data and t.resumes == 6
+    frames = [int(c.split()[-1]) for c in dev.commands if c.startswith("bget ")]
+    assert frames == [16384, 8192, 4096, 2048, 1024, 512, 512]
 
 
 def test_a_recorder_that_does_not_announce_binary_frames_gets_hex():

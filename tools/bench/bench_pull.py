@@ -11,13 +11,17 @@ on a pty (stopped, ``--no-start``). Side by side, in each round:
     puts on the wire, as fast as it can; this process reads the slave with
     pyserial (the same read loop as host.serial.link: ``in_waiting`` bytes,
     at least one);
-(b) pull hex and pull bin: ``host.cli.main(["pull", ...])`` run in this
-    process (in-process, so its CPU time is this process's), over the
-    recorder's pty, no proxy; hex with ``--hex`` (`get`, `data` lines), bin
-    as the host does by default with a recorder that offers `bget`;
-(c) the recorder alone: `get` and `bget` of the same bytes, its pty read
-    with pyserial and the bytes only counted (what the device side delivers
-    without the host's work); the `bget` reply's size gives payload/wire.
+(b) pull hex, pull bin512 and pull bin: ``host.cli.main(["pull", ...])``
+    run in this process (in-process, so its CPU time is this process's),
+    over the recorder's pty, no proxy; hex with ``--hex`` (`get`, `data`
+    lines); bin512 as a host that asks without FRAME (`bget NAME OFFSET`:
+    512-byte frames, what firmware without `bget_max` gives); bin as the
+    host does by default with this recorder (`bget NAME OFFSET - 16384`:
+    16 KB flipped frames);
+(c) the recorder alone: `get`, `bget` and `bget ... 16384` of the same
+    bytes, its pty read with pyserial and the bytes only counted (what the
+    device side delivers without the host's work); the `bget` replies' sizes
+    give payload/wire.
 
 Printed per round: MB/s of each; the ratios pull/raw in payload bytes (the
 file) and in wire bytes; the CPU seconds of the host and of the recorder
@@ -53,10 +57,12 @@ sys.path.insert(0, str(ROOT / "tests" / "host"))
 
 from native_recorder import Served, build_recorder  # noqa: E402
 
+import host.serial.link  # noqa: E402
 from host.cli import main as host_main  # noqa: E402
 
 NAME = "LOG00001.TXT"
 CHUNK = 64
+FRAME = 16384  # what the host asks for from this recorder (host.serial.link.PREFERRED_FRAME)
 HEADER = ("t_us,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
           "mag_x_T,mag_y_T,mag_z_T")
 
@@ -131,8 +137,9 @@ def raw_rate(nbytes: int) -> tuple[int, float, float, float]:
     return got, dt, c_r, c_w
 
 
-def recorder_rate(port_path: str, payload: int, command: str = "get") -> tuple[int, float]:
-    """(wire bytes, seconds) of `COMMAND NAME 0 PAYLOAD` (get or bget) read from
+def recorder_rate(port_path: str, payload: int, command: str = "get",
+                  frame: int | None = None) -> tuple[int, float]:
+    """(wire bytes, seconds) of `COMMAND NAME 0 PAYLOAD [FRAME]` (get or bget) read from
     the recorder's pty with pyserial and only counted (no parsing, no checks):
     what the recorder and the pty deliver, without the host's per-line work.
     The reply's end is its `ok get` line (frames hold no raw line end)."""
@@ -146,7 +153,8 @@ def recorder_rate(port_path: str, payload: int, command: str = "get") -> tuple[i
         time.sleep(0.05)
         port.reset_input_buffer()
         t0 = time.perf_counter()
-        port.write(f"{command} {NAME} 0 {payload}\n".encode())
+        port.write(f"{command} {NAME} 0 {payload}{'' if frame is None else f' {frame}'}\n"
+                   .encode())
         while True:
             chunk = port.read(min(max(port.in_waiting, 1), 65536))
             got += len(chunk)
@@ -165,11 +173,20 @@ def cpu_s(pid: int) -> float:
 
 
 def pull_once(port: str, out: Path, *more: str) -> float:
+    """Seconds of one pull; ``more``: pull options, and "bin512" for a host
+    that asks for no frame size (512-byte frames)."""
     shutil.rmtree(out, ignore_errors=True)
     sink = io.StringIO()
+    small = "bin512" in more
+    more = tuple(m for m in more if m != "bin512")
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(sink):
-        rc = host_main(["pull", "--port", port, "-o", str(out), "--no-progress", *more, NAME])
+        host.serial.link.PREFERRED_FRAME = None if small else FRAME
+        try:
+            rc = host_main(["pull", "--port", port, "-o", str(out), "--no-progress", *more,
+                            NAME])
+        finally:
+            host.serial.link.PREFERRED_FRAME = FRAME
     dt = time.perf_counter() - t0
     if rc != 0:
         raise SystemExit(f"host pull failed (rc {rc}): {sink.getvalue()}")
@@ -206,9 +223,9 @@ def main() -> int:
         print("host pull: in-process host.cli.main, no proxy; raw: pyserial reading a pty "
               "written by another process as fast as it can, as many bytes as the hex pull's")
         print()
-        print(f"{'round':>5} {'raw MB/s':>9} {'hex MB/s':>9} {'bin MB/s':>9} "
-              f"{'hex/raw':>8} {'bin/raw':>8} {'bin/hex':>8} {'bin wire/raw':>12} "
-              f"{'cpu host hex/bin':>16} {'cpu rec hex/bin':>15} {'load1':>6}")
+        print(f"{'round':>5} {'raw MB/s':>9} {'hex MB/s':>9} {'b512 MB/s':>9} {'bin MB/s':>9} "
+              f"{'hex/raw':>8} {'b512/raw':>8} {'bin/raw':>8} {'bin/hex':>8} {'bin/b512':>8} "
+              f"{'cpu host hex/b512/bin':>22} {'cpu rec hex/b512/bin':>21} {'load1':>6}")
         with Served(exe, tmp / "card", start=False) as rec:
             out = tmp / "out"
             timed_pull(rec, out, data)              # warm-up: imports, caches
@@ -218,40 +235,47 @@ def main() -> int:
             for r in range(1, args.rounds + 1):
                 nraw, traw, craw_r, craw_w = raw_rate(wire)
                 nhex, thex_rec = recorder_rate(rec.pty, payload, "get")
-                nbin, tbin_rec = recorder_rate(rec.pty, payload, "bget")
+                n512, t512_rec = recorder_rate(rec.pty, payload, "bget")
+                nbin, tbin_rec = recorder_rate(rec.pty, payload, "bget", FRAME)
                 thex, hhex, rhex = timed_pull(rec, out, data, "--hex")
+                t512, h512, r512 = timed_pull(rec, out, data, "bin512")
                 tbin, hbin, rbin = timed_pull(rec, out, data)
                 raw_bps = nraw / traw
-                hex_bps, bin_bps = payload / thex, payload / tbin
-                print(f"{r:>5} {raw_bps / 1e6:9.2f} {hex_bps / 1e6:9.2f} {bin_bps / 1e6:9.2f} "
-                      f"{hex_bps / raw_bps:8.3f} {bin_bps / raw_bps:8.3f} "
-                      f"{bin_bps / hex_bps:8.2f} {bin_bps * nbin / payload / raw_bps:12.3f} "
-                      f"{hhex:7.2f}/{hbin:<8.2f} {rhex:7.2f}/{rbin:<7.2f} "
+                hex_bps, b512_bps, bin_bps = payload / thex, payload / t512, payload / tbin
+                print(f"{r:>5} {raw_bps / 1e6:9.2f} {hex_bps / 1e6:9.2f} {b512_bps / 1e6:9.2f} "
+                      f"{bin_bps / 1e6:9.2f} {hex_bps / raw_bps:8.3f} {b512_bps / raw_bps:8.3f} "
+                      f"{bin_bps / raw_bps:8.3f} {bin_bps / hex_bps:8.2f} "
+                      f"{bin_bps / b512_bps:8.2f} "
+                      f"{hhex:8.2f}/{h512:.2f}/{hbin:<8.2f} {rhex:7.2f}/{r512:.2f}/{rbin:<7.2f} "
                       f"{os.getloadavg()[0]:6.2f}")
-                rows.append((r, nhex, thex_rec, nbin, tbin_rec, raw_bps, thex, tbin))
+                rows.append((r, (nhex, thex_rec), (n512, t512_rec), (nbin, tbin_rec), raw_bps,
+                             (thex, t512, tbin)))
                 cpu_rows.append((r, nraw / max(craw_r, craw_w), payload / max(hhex, rhex),
-                                 payload / max(hbin, rbin), craw_r, craw_w))
+                                 payload / max(h512, r512), payload / max(hbin, rbin),
+                                 craw_r, craw_w))
             print()
             print("the recorder alone (its pty read with pyserial, bytes only counted, no "
-                  "parsing), same rounds:")
-            print(f"{'round':>5} {'get wire MB':>11} {'get MB/s':>9} {'bget wire MB':>12} "
-                  f"{'bget MB/s':>10} {'bget pay/wire':>13} {'bget pay/raw':>12} "
-                  f"{'pull bin/bget':>13}")
-            for r, nhex, thex_rec, nbin, tbin_rec, raw_bps, _thex, tbin in rows:
-                bget_pay = payload / tbin_rec
-                print(f"{r:>5} {nhex / 1e6:11.2f} {nhex / thex_rec / 1e6:9.2f} "
-                      f"{nbin / 1e6:12.2f} {nbin / tbin_rec / 1e6:10.2f} "
-                      f"{payload / nbin:13.3f} {bget_pay / raw_bps:12.3f} "
-                      f"{(payload / tbin) / bget_pay:13.3f}")
+                  "parsing), same rounds: payload MB/s (payload/wire, payload/raw) and the pull "
+                  "of the same mode over it")
+            print(f"{'round':>5} {'get':>26} {'bget':>26} {'bget FRAME':>26} "
+                  f"{'pull b512/bget':>14} {'pull bin/bget FRAME':>19}")
+            for r, rec_hex, rec_512, rec_bin, raw_bps, (_thex, t512, tbin) in rows:
+                cells = []
+                for n, t in (rec_hex, rec_512, rec_bin):
+                    cells.append(f"{payload / t / 1e6:8.2f} ({payload / n:.3f}, "
+                                 f"{payload / t / raw_bps:.3f})")
+                print(f"{r:>5} {cells[0]:>26} {cells[1]:>26} {cells[2]:>26} "
+                      f"{(payload / t512) / (payload / rec_512[1]):14.3f} "
+                      f"{(payload / tbin) / (payload / rec_bin[1]):19.3f}")
             print()
             print("CPU-bound rates (bytes over the CPU seconds of the busier side: what each "
                   "would reach with a core to itself; a loaded machine stretches wall times):")
-            print(f"{'round':>5} {'raw MB/cpu-s':>12} {'hex pay MB/cpu-s':>16} "
-                  f"{'bin pay MB/cpu-s':>16} {'hex/raw':>8} {'bin/raw':>8} "
-                  f"{'raw cpu read/write':>18}")
-            for r, raw_c, hex_c, bin_c, cr, cw in cpu_rows:
-                print(f"{r:>5} {raw_c / 1e6:12.1f} {hex_c / 1e6:16.1f} {bin_c / 1e6:16.1f} "
-                      f"{hex_c / raw_c:8.3f} {bin_c / raw_c:8.3f} {cr:8.2f}/{cw:<8.2f}")
+            print(f"{'round':>5} {'raw MB/cpu-s':>12} {'hex':>8} {'b512':>8} {'bin':>8} "
+                  f"{'hex/raw':>8} {'b512/raw':>8} {'bin/raw':>8} {'raw cpu read/write':>18}")
+            for r, raw_c, hex_c, b512_c, bin_c, cr, cw in cpu_rows:
+                print(f"{r:>5} {raw_c / 1e6:12.1f} {hex_c / 1e6:8.1f} {b512_c / 1e6:8.1f} "
+                      f"{bin_c / 1e6:8.1f} {hex_c / raw_c:8.3f} {b512_c / raw_c:8.3f} "
+                      f"{bin_c / raw_c:8.3f} {cr:8.2f}/{cw:<8.2f}")
             print()
             prof = cProfile.Profile()
             prof.enable()
