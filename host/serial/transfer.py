@@ -275,8 +275,10 @@ class ChunkedGet:
             return _MORE
         w = line.split()
         code = w[1] if len(w) > 1 else ""
-        if code in DAMAGED_COMMAND:
-            # our command line arrived damaged: say it again
+        if code in DAMAGED_COMMAND or (code == "bad_argument" and " must be " in line):
+            # our command line arrived damaged: say it again (the numbers of a
+            # request are ours, so a refusal of their form is damage: a lost
+            # '*' joins the checksum's digits to the last one, the FRAME)
             return _retry(f"the recorder did not understand the request ({line[:80]!r})")
         return Verdict(Step.REFUSED, line)
 

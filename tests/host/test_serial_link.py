@@ -353,6 +353,34 @@ def test_big_frames_trim_at_the_first_blank_sector_and_resume_at_a_sector_start(
         f"bget LOG00001.TXT 1024 {len(card) - 1024} 512"
 
 
+def test_a_frame_the_checksum_digits_joined_is_asked_for_again():
+    # a lost '*' makes 'bget A.TXT 0 - 4096*HH' a FRAME of 4096HH: refused as a
+    # bad argument, which for numbers the host wrote itself means damage
+    data = random_bytes(9000, 9)
+    dev, link = make_link({"A.TXT": data}, timeout_s=0.2)
+    dev.with_binary(frame_max=4096)
+    link.sync()
+    handle = dev._handle
+    refused = []
+
+    def once(line):
+        if line.startswith("bget") and not refused:
+            refused.append(line)
+            dev._say('err bad_argument FRAME must be a frame size from 1 to 16384 bytes, '
+                     'got "409645"')
+            return
+        handle(line)
+
+    dev._handle = once
+    t = link.get("A.TXT")
+    assert t.data == data and t.resumes == 1 and refused
+    # a real refusal is still one
+    dev.files["B.TXT"] = b"x"
+    with pytest.raises(DeviceError) as e:
+        link.get("B.TXT", offset=5)
+    assert e.value.code == "bad_argument"
+
+
 def test_each_resume_halves_the_frame_down_to_512():
     data = random_bytes(60000, 8)
     dev, link = make_link({"A.TXT": data}, timeout_s=0.2)

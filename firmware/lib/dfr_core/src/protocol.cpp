@@ -642,8 +642,7 @@ void Protocol::putStuffed(const uint8_t* p, size_t n, uint8_t flip) {
     // Only called with 2 * n bytes free in the ring. Every escaped byte is
     // below 0x20, so text costs one compare per byte.
     size_t t = (out_head_ + out_used_) & (kOutBuf - 1);
-    const size_t start = out_used_;
-    size_t used = start;
+    size_t used = out_used_;
     for (size_t k = 0; k < n; ++k) {
         uint8_t b = p[k] ^ flip;
         if (b < 0x20 && binEscaped(b)) {
