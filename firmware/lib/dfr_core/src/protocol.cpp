@@ -362,7 +362,7 @@ void Protocol::handleLine(char* text) {
 void Protocol::cmdHelp() {
     static const char kHelp[] =
         "ok help commands: id | status | list | get NAME [OFFSET [LENGTH]] | bget NAME [OFFSET "
-        "[LENGTH]] | delete NAME | "
+        "[LENGTH [FRAME]]] | delete NAME | "
         "start | stop | rate [HZ] | stream [on|off|N] | header | help";
     emit(kHelp, sizeof(kHelp) - 1);
     ++counters_.commands_ok;
