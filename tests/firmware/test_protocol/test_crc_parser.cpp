@@ -5,6 +5,7 @@
 #include <random>
 #include <string>
 
+#include "../support/ref_crc32.h"
 #include "crc32.h"
 #include "protocol_parser.h"
 
@@ -28,6 +29,34 @@ TEST_CASE("crc32 continued over pieces equals crc32 of the whole") {
         c = dfr::crc32Update(c, data.data() + cut, data.size() - cut);
         CHECK(c == whole);
     }
+}
+
+TEST_CASE("crc32 (slice-by-4) equals the bit-at-a-time definition at every length and alignment") {
+    // lengths 0..300 from each of the four alignments, and continued over a
+    // cut anywhere: the four-byte steps and the byte tail must agree with
+    // the definition (support/ref_crc32.h), not only with each other
+    std::mt19937 rng(11);
+    std::string data(310, '\0');
+    for (auto& c : data) c = static_cast<char>(rng());
+    int checked = 0;
+    for (size_t align = 0; align < 4; ++align) {
+        for (size_t n = 0; n <= 300; ++n) {
+            const std::string piece = data.substr(align, n);
+            const uint32_t want = refCrc32(piece);
+            CHECK(dfr::crc32(data.data() + align, n) == want);
+            const size_t cut = n / 3;
+            const uint32_t c = dfr::crc32Update(dfr::crc32(data.data() + align, cut),
+                                                data.data() + align + cut, n - cut);
+            CHECK(c == want);
+            ++checked;
+        }
+    }
+    // every byte value alone
+    for (int b = 0; b < 256; ++b) {
+        const char c = static_cast<char>(b);
+        CHECK(dfr::crc32(&c, 1) == refCrc32(std::string(1, c)));
+    }
+    MESSAGE("crc32 lengths x alignments checked: " << checked);
 }
 
 namespace {
