@@ -39,7 +39,8 @@ FdPort::~FdPort() {
     cv_.notify_all();
     // Output nobody reads can keep the writer in write() for ever: then it
     // is cancelled there (write() is a cancellation point; it holds no lock).
-    if (!drain(200)) ::pthread_cancel(writer_.native_handle());
+    // (The serve loop has waited for the output already: drain() there.)
+    if (!drain(20)) ::pthread_cancel(writer_.native_handle());
     writer_.join();
 }
 

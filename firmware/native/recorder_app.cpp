@@ -272,7 +272,7 @@ int runServe(const Options& o) {
             r.clock.set(uint32_t(o.power_cut_at_us));
             r.rec.poll();
             r.card.powerCut();
-            port.drain(1000);
+            port.drain(200);
             return rc;  // as if the power went: no clean stop
         }
         r.clock.set(uint32_t(now));
@@ -300,9 +300,10 @@ int runServe(const Options& o) {
     for (int k = 0; k < 1000 && !proto.idle(); ++k) {
         proto.poll();
         port.pump();
-        port.waitForRoom(Protocol::kOutBuf, 2);
+        // nobody reads (a client left a transfer running): stop here
+        if (!port.waitForRoom(Protocol::kOutBuf, 2)) break;
     }
-    port.drain(1000);
+    port.drain(200);
     if (o.trim) r.card.trimCreated();
     if (!o.quiet) printSummary(stderr, r, rows, csv.bytesRead(), 0.0);
     if (slave_keep >= 0) ::close(slave_keep);
