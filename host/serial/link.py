@@ -18,6 +18,8 @@ resume and counts them in its result.
 from __future__ import annotations
 
 import logging
+import os
+import select
 import time
 from collections import deque
 from collections.abc import Callable
@@ -43,6 +45,11 @@ from host.serial.transfer import FRAME_SYNC, ChunkedGet, Step, Transfer, Verdict
 
 log = logging.getLogger(__name__)
 
+# The frame this host asks for when the recorder takes FRAME (``bget_max`` in
+# its ``id``): 16 KB frames cost the host 1/32 of the per-frame work of
+# 512-byte ones (docs/benchmarks.md, "bench_pull"); the recorder's limit wins.
+PREFERRED_FRAME = 16384
+
 
 class SerialLink:
     """The recorder on the other end of ``port``."""
@@ -61,6 +68,14 @@ class SerialLink:
         # binary chunks (``bget``) when the recorder announces them; False: hex always
         self.binary = True
         self.supports_binary = False
+        # the largest frame the recorder takes for ``bget ... FRAME`` (its
+        # ``bget_max``; 0: it takes no FRAME, frames are 512 bytes)
+        self.frame_max = 0
+        # the frame this host asks for when the recorder takes FRAME (the
+        # smaller of the two); None: never send FRAME
+        self.frame_bytes: int | None = PREFERRED_FRAME
+        self.max_line = MAX_LINE  # longer lines are dropped (see _read_raw)
+        self._fd = _nonblocking_fd(port)  # read directly when the port is one
 
     # ---- opening -------------------------------------------------------
     @classmethod
@@ -131,13 +146,13 @@ class SerialLink:
         while True:
             if self._lines:
                 return self._lines.popleft()
-            if len(self._buf) > MAX_LINE:
+            if len(self._buf) > self.max_line:
                 self._buf.clear()  # dropped, so the next line can be read
-                raise _LongLine(f"line longer than {MAX_LINE} bytes from the recorder")
+                raise _LongLine(f"line longer than {self.max_line} bytes from the recorder")
             if time.monotonic() > deadline:
                 raise _Timeout(f"no reply from the recorder within {self.timeout_s:g} s")
             try:
-                chunk = self.port.read(self._read_size())
+                chunk = self._read_some()
             except OSError as exc:  # e.g. the USB cable pulled out
                 raise LinkError(f"the link failed: {exc}") from exc
             if chunk:
@@ -146,6 +161,35 @@ class SerialLink:
                     parts = self._buf.split(b"\n")
                     self._buf = bytearray(parts.pop())
                     self._lines.extend(parts)
+
+    def _read_some(self) -> bytes:
+        """The bytes waiting, or those that come within the port's timeout.
+
+        A pyserial port on a non-blocking file descriptor (every real
+        serial port and pty) is read with one ``os.read`` while bytes are
+        waiting: pyserial's ``read`` costs a ``select``, an ``in_waiting``
+        ioctl and two copies per call, and a binary pull makes thousands
+        (a pty hands out at most 4 KB per read). Anything else: ``read``."""
+        fd = self._fd
+        if fd is None:
+            return self.port.read(self._read_size())
+        try:
+            data = os.read(fd, 65536)  # (pyserial sets VMIN 0: b"" when nothing waits)
+        except BlockingIOError:
+            data = b""
+        if data:
+            return data
+        timeout = getattr(self.port, "timeout", None)
+        ready, _, _ = select.select([fd], [], [], 0.05 if timeout is None else timeout)
+        if not ready:
+            return b""
+        try:
+            data = os.read(fd, 65536)
+        except BlockingIOError:
+            return b""
+        if not data:
+            raise OSError("the device reports data but returns none (disconnected?)")
+        return data
 
     def _read_size(self) -> int:
         """Bytes to ask for: what is waiting (so read() returns at once), at
@@ -163,6 +207,8 @@ class SerialLink:
 
     def _as_reply_line(self, raw: bytearray) -> str | None:
         """A text line read raw, as ``_next_reply_line`` gives it (None: set aside)."""
+        if raw[:1] == _FRAME_START:
+            raise _StaleFrame(f"a binary frame outside a transfer ({len(raw)} bytes)")
         try:
             line = raw.decode("ascii").rstrip("\r")
         except UnicodeDecodeError as exc:
@@ -269,7 +315,9 @@ class SerialLink:
                 line = self._next_reply_line(deadline)
             except _NonAscii as exc:  # noise from before, or another protocol
                 skipped.append(str(exc))
-                heard += 1
+                # (a frame of a transfer an earlier client left running is
+                # the recorder's own output, however many come)
+                heard += not isinstance(exc, _StaleFrame)
                 continue
             except LinkError as exc:
                 if heard or self._buf or self._lines or skipped or self.notes:
@@ -302,7 +350,19 @@ class SerialLink:
         self.checksums = ident.get("cmd_checksum") == 1
         bget = ident.get("bget")
         self.supports_binary = isinstance(bget, int) and bget > 0
+        most = ident.get("bget_max")
+        self.frame_max = most if self.supports_binary and isinstance(most, int) else 0
+        # a frame line: sync, every byte of header, payload and CRC stuffed, LF
+        self.max_line = max(MAX_LINE, 2 + 2 * (10 + min(self.frame_max, 0xFFFF)))
         return skipped
+
+    def _frame(self, binary: bool) -> int | None:
+        """The FRAME to ask for: the smaller of the host's wish and the
+        recorder's ``bget_max``; None when either has none (older firmware:
+        ``bget`` without FRAME, 512-byte frames)."""
+        if not binary or not self.frame_max or not self.frame_bytes:
+            return None
+        return min(self.frame_bytes, self.frame_max)
 
     def send_raw(self, data: bytes) -> None:
         """Write bytes as they are (for tests and terminals); call sync() after."""
@@ -463,7 +523,8 @@ class SerialLink:
             binary = self.binary and self.supports_binary
         fetch = ChunkedGet(name, offset, length, out=out, trim_blank=trim_blank,
                            max_resumes=max_resumes, progress=progress,
-                           sector_prefix=sector_prefix, binary=binary)
+                           sector_prefix=sector_prefix, binary=binary,
+                           frame=self._frame(binary))
         while (request := fetch.request()) is not None:
             verdict = self._serve(fetch, request)
             if verdict.step is Step.RETRY:
@@ -535,6 +596,22 @@ class SerialLink:
                 return
 
 
+def _nonblocking_fd(port) -> int | None:
+    """The file descriptor of a pyserial port opened non-blocking (as
+    pyserial opens every POSIX port), else None (test doubles, other
+    streams, a descriptor that would block)."""
+    if not type(port).__module__.startswith("serial."):
+        return None
+    try:
+        import fcntl  # POSIX only (on Windows pyserial's read is used)
+
+        fd = int(port.fileno())
+        nonblocking = bool(fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_NONBLOCK)
+    except (ImportError, AttributeError, OSError, TypeError, ValueError):
+        return None
+    return fd if nonblocking else None
+
+
 def _open_failure(device: str, exc: BaseException) -> str:
     """What went wrong opening ``device``, in words a user can act on."""
     import errno
@@ -560,6 +637,13 @@ def _open_failure(device: str, exc: BaseException) -> str:
 
 class _NonAscii(LinkError):
     pass
+
+
+class _StaleFrame(_NonAscii):  # a bget frame where a text line was due
+    pass
+
+
+_FRAME_START = bytes([FRAME_SYNC])
 
 
 class _LongLine(LinkError):  # a line past MAX_LINE: dropped, like a non-ASCII one
