@@ -18,6 +18,13 @@ throws' steps add up to. The stepping, the step control and the ground
 contact are host.sim.integrate.integrate_columns; this module builds the
 initial states and collects the results. tools/bench/bench_batch.py measures
 throughput and the distance error against tight single-trajectory references.
+
+Engines: ``engine="c"`` integrates with host.sim._crigid (host/sim/_crigid.c,
+built by setup.py where a C compiler is present): the same derivative, step
+control, error norm and ground contact, one throw at a time in a C loop with
+the GIL released; ``engine="numpy"`` with integrate_columns. The default
+``"auto"`` takes C where it is built and the law is one it implements
+("hummel", "tables"; the seed law and ``aero_on=False`` use numpy).
 """
 
 from __future__ import annotations
@@ -32,7 +39,15 @@ import numpy as np
 from host.sim.batch_rates import BatchRates
 from host.sim.discs import DiscParams, resolve_disc
 from host.sim.integrate import integrate_columns
+from host.sim.integrate.columns import ColumnsResult
 from host.sim.types import Environment, ReleaseState, RigidParams, make_params
+
+try:
+    from host.sim import _crigid
+except ImportError:                  # not built (no C compiler at install): numpy only
+    _crigid = None  # type: ignore[assignment]
+
+ENGINES = ("auto", "c", "numpy")
 
 
 @dataclass(frozen=True)
@@ -115,6 +130,66 @@ def initial_states(cols: dict[str, np.ndarray], p: RigidParams) -> np.ndarray:
     return np.concatenate([pos, v, n, H], axis=0)
 
 
+def c_engine_supports(rates: BatchRates) -> bool:
+    """Whether host.sim._crigid implements this derivative (laws "hummel" and "tables"
+    with aerodynamics on)."""
+    return bool(rates.fused) and (rates.law == "hummel" or rates.tables is not None)
+
+
+def _c_params(rates: BatchRates, t_max: float, zg: float, dt_s: float,
+              tol: float | None) -> np.ndarray:
+    """The parameter vector of _crigid.integrate (the P_* order of host/sim/_crigid.c)."""
+    c = rates.p.aero
+    tab = rates.tables
+    w = rates.wind[:, 0]
+    log_wind = rates.log_wind
+    hummel = rates.law == "hummel"
+    vals = [1.0 if tab is not None else 0.0, 1.0 if rates.blend else 0.0,
+            1.0 if log_wind else 0.0, rates.izz, rates.inv_ixx, rates.inv_m, rates.g,
+            rates.d, rates.k, rates.cnr, w[0], w[1], w[2],
+            rates.z0 if log_wind else 1.0, rates.log_ref if log_wind else 1.0,
+            rates.lo, rates.hi, rates.bw, rates.cn90, rates.cdf, rates.k_cp,
+            c.CRp, c.CMq, 0.5 * (c.CRp + c.CMq), rates.sqrt_dg,
+            c.alpha0_rad if hummel else 0.0, c.CLa, c.CL0, c.CDa, c.CD0, c.CMa, c.CM0, c.CRr,
+            t_max, zg, dt_s, -1.0 if tol is None else tol]
+    if tab is not None:
+        vals += [tab.u_lo, tab.u_hi, tab.ax_lo, tab.ax_hi, tab.al_lo, tab.al_hi]
+    else:
+        vals += [0.0] * 6
+    return np.array(vals, dtype=float)
+
+
+def _c_tables(rates: BatchRates) -> tuple | None:
+    """FusedTables' precomputed arrays in the order _crigid.integrate takes them."""
+    t = rates.tables
+    if t is None:
+        return None
+    if t.clamp1 is None:
+        lo, hi = np.full(3, t.u_lo), np.full(3, t.u_hi)
+    else:
+        lo, hi = np.ravel(t.clamp1[0]), np.ravel(t.clamp1[1])
+    f8 = np.ascontiguousarray
+    return (f8(t.union, dtype=float), f8(t.coef1, dtype=float), f8(t.left1, dtype=float),
+            f8(lo, dtype=float), f8(hi, dtype=float),
+            f8(t.ax_knots, dtype=float), f8(t.ax_left, dtype=float),
+            f8(t.ax_row, dtype=np.int64), f8(t.al_piece, dtype=np.int64),
+            f8(t.al_left, dtype=float), f8(t.patch, dtype=float))
+
+
+def _integrate_c(rates: BatchRates, Y: np.ndarray, t_max: float, zg: float, dt_s: float,
+                 h0: np.ndarray, tol: float | None) -> ColumnsResult:
+    """integrate_columns' result for these columns, computed by host.sim._crigid."""
+    N = Y.shape[1]
+    t_end, x_end, y_end, z_max = (np.empty(N) for _ in range(4))
+    landed = np.zeros(N, dtype=bool)
+    n_steps = _crigid.integrate(np.ascontiguousarray(Y, dtype=float),
+                                np.ascontiguousarray(h0, dtype=float),
+                                _c_params(rates, t_max, zg, dt_s, tol), _c_tables(rates),
+                                t_end, x_end, y_end, z_max, landed)
+    return ColumnsResult(t_end=t_end, x_end=x_end, y_end=y_end, z_max=z_max, landed=landed,
+                         n_steps=n_steps)
+
+
 def _concat(parts: list[BatchResult]) -> BatchResult:
     cat = {k: np.concatenate([getattr(r, k) for r in parts])
            for k in ("distance_m", "flight_time_s", "landing_x_m", "landing_y_m", "lateral_m",
@@ -147,7 +222,8 @@ def _split(cols: dict, workers: int, kw: dict) -> BatchResult:
 def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | None = None,
                    disc: DiscParams | str | None = None, faithful: bool = False,
                    dt_s: float = 0.02, tol: float | None = 1e-5,
-                   aero_on: bool = True, workers: int = 1) -> BatchResult:
+                   aero_on: bool = True, workers: int = 1,
+                   engine: str = "auto") -> BatchResult:
     """Integrate every release until ground contact (or env.t_max_s).
 
     ``releases``: a sequence of ReleaseState, or the dict of columns that
@@ -162,7 +238,18 @@ def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | N
     integrates the first, ``workers - 1`` forked processes the others (worth it
     from a few hundred throws on, on a machine with that many idle cores). Each
     throw's result depends on that throw alone, so the split changes no result.
+    ``engine``: "c" (host.sim._crigid; RuntimeError if it is not built), "numpy"
+    (integrate_columns) or "auto" (C where it is built). Either way a law the C
+    engine does not implement (the seed law, ``aero_on=False``) is integrated by
+    numpy. The engines agree to ~1e-12 m (tests/host/test_sim_batch_c.py).
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "c" and _crigid is None:
+        raise RuntimeError("engine 'c': host.sim._crigid is not built (no C compiler when "
+                           "`pip install -e .` ran; rebuild: `python setup.py build_ext "
+                           "--inplace`)")
+
     env = Environment() if env is None else env
     d = resolve_disc(disc)
     p = make_params(d, env, faithful, aero_on)
@@ -170,7 +257,7 @@ def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | N
     n_all = len(cols["speed_mps"])
     if workers > 1 and n_all >= 2 * workers:
         return _split(cols, workers, dict(env=env, disc=d, faithful=faithful, dt_s=dt_s,
-                                          tol=tol, aero_on=aero_on))
+                                          tol=tol, aero_on=aero_on, engine=engine))
     if not (dt_s > 0 and math.isfinite(dt_s)):
         raise ValueError(f"dt_s must be positive, got {dt_s}")
     if tol is not None and not (tol > 0 and math.isfinite(tol)):
@@ -188,7 +275,11 @@ def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | N
     x0 = Y[0].copy()
     y0 = Y[1].copy()
     h0 = h_cap0 if tol is None else np.minimum(h_cap0, 0.01)
-    res = integrate_columns(BatchRates(p), Y, float(env.t_max_s), zg, cap, h0, tol)
+    rates = BatchRates(p)
+    if engine != "numpy" and _crigid is not None and c_engine_supports(rates):
+        res = _integrate_c(rates, Y, float(env.t_max_s), zg, dt_s, h0, tol)
+    else:
+        res = integrate_columns(rates, Y, float(env.t_max_s), zg, cap, h0, tol)
     xl, yl = res.x_end, res.y_end
     dist = np.hypot(xl - x0, yl - y0)
     return BatchResult(distance_m=dist, flight_time_s=res.t_end, landing_x_m=xl,
