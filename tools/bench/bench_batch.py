@@ -3,7 +3,8 @@
 A fixed random set of releases (speed 8-25 m/s, launch -5..30 deg, pitch
 -10..40 deg, roll +-40 deg, spin +-100 rad/s, wobble +-5 rad/s, heading
 +-90 deg) goes through host.sim.batch.simulate_batch (default step control,
-tol 1e-5) for each disc, each N and each number of worker processes, every
+tol 1e-5) for each disc, each N, each number of worker processes and each
+engine (--engine: the compiled "c" and "numpy", side by side), every
 case in a fresh child process (warm-up, then best of --repeats); wall time and
 CPU time (the child's own plus its workers') are printed side by side, and the
 load average before and after. Issue 18 row 5: >= 10 000 traj/s for N = 2000
@@ -22,7 +23,7 @@ on 2 cores.
   --settings       the older table: tol 1e-5 / 1e-6 and fixed steps against
                    rtol 1e-10 single references (--refs of them).
 
-    python tools/bench/bench_batch.py [--n 2000,5000] [--workers 1,2]
+    python tools/bench/bench_batch.py [--n 2000,5000] [--workers 1,2] [--engine c,numpy]
         [--disc ultrastar-potts-crowther,ultrastar-hummel] [--repeats 3]
         [--baseline REV] [--agree 2000] [--settings --refs 200]
 """
@@ -67,16 +68,17 @@ from host.sim.types import ReleaseState
 from host.sim.batch import release_arrays, simulate_batch
 ''' + _RELEASES + '''
 disc, n, workers, repeats = {disc!r}, {n}, {workers}, {repeats}
-seed, dump, tol = {seed}, {dump!r}, {tol!r}
+seed, dump, tol, engine = {seed}, {dump!r}, {tol!r}, {engine!r}
+kw = {{}} if engine is None else dict(engine=engine)     # a baseline may have no engines
 cols = release_arrays(releases(n, seed))
-simulate_batch({{k: v[:20] for k, v in cols.items()}}, disc=disc, tol=tol)  # warm up
+simulate_batch({{k: v[:20] for k, v in cols.items()}}, disc=disc, tol=tol, **kw)  # warm up
 def cpu():
     s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 wall = cpu_s = float("inf")
 for _ in range(repeats):
     c0, t0 = cpu(), time.perf_counter()
-    r = simulate_batch(cols, disc=disc, workers=workers, tol=tol)
+    r = simulate_batch(cols, disc=disc, workers=workers, tol=tol, **kw)
     wall = min(wall, time.perf_counter() - t0)
     cpu_s = min(cpu_s, cpu() - c0)
 if dump:
@@ -101,13 +103,14 @@ def releases(n: int, seed: int = 2026):
 
 
 def run_child(root: str, disc: str, n: int, workers: int, repeats: int, seed: int = 2026,
-              dump: str = "", tol: float = 1e-5) -> dict:
+              dump: str = "", tol: float = 1e-5, engine: str | None = None) -> dict:
     code = _CHILD.format(root=root, disc=disc, n=n, workers=workers, repeats=repeats,
-                         seed=seed, dump=dump, tol=tol)
+                         seed=seed, dump=dump, tol=tol, engine=engine)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=False, cwd=root)
     if out.returncode != 0:
-        raise SystemExit(f"child failed ({root}, {disc}, N={n}, workers={workers}):\n"
+        raise SystemExit(f"child failed ({root}, {disc}, N={n}, workers={workers}, "
+                         f"engine={engine}):\n"
                          f"{out.stderr.strip()}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -132,21 +135,30 @@ def throughput(args, base_root: str | None) -> None:
     head = f"{'disc':25s} {'N':>5s} {'proc':>4s} {'code':8s} {'traj/s wall':>11s} " \
            f"{'traj/s CPU':>10s} {'wall s':>7s} {'CPU s':>6s} {'sweeps':>6s}"
     print(head)
+    engines = args.engine.split(",")
     for disc in args.disc.split(","):
         for n in (int(v) for v in args.n.split(",")):
             for workers in (int(v) for v in args.workers.split(",")):
-                sides = [("current", str(ROOT))] + ([("baseline", base_root)] if base_root else [])
+                sides: list[tuple[str, str, str | None]] = [
+                    (e, str(ROOT), e) for e in engines]
+                if base_root:
+                    sides.append(("baseline", base_root, None))
                 res = {}
-                for label, root in sides:
-                    r = run_child(root, disc, n, workers, args.repeats, tol=args.tol)
+                for label, root, engine in sides:
+                    r = run_child(root, disc, n, workers, args.repeats, tol=args.tol,
+                                  engine=engine)
                     res[label] = r
                     print(f"{disc:25s} {n:5d} {workers:4d} {label:8s} {n / r['wall']:11.0f} "
                           f"{n / r['cpu']:10.0f} {r['wall']:7.3f} {r['cpu']:6.3f} "
                           f"{r['sweeps']:6d}", flush=True)
+                pairs = [("numpy", "c")] if {"c", "numpy"} <= set(res) else []
                 if base_root:
-                    b, c = res["baseline"], res["current"]
-                    print(f"{'':25s} {'':5s} {'':4s} speed-up wall {b['wall'] / c['wall']:.2f}x, "
-                          f"CPU {b['cpu'] / c['cpu']:.2f}x   (load {_load()})", flush=True)
+                    pairs += [("baseline", e) for e in engines]
+                for slow, fast in pairs:
+                    b, c = res[slow], res[fast]
+                    print(f"{'':25s} {'':5s} {'':4s} {fast} over {slow}: wall "
+                          f"{b['wall'] / c['wall']:.2f}x, CPU {b['cpu'] / c['cpu']:.2f}x   "
+                          f"(load {_load()})", flush=True)
 
 
 def agreement(args, base_root: str | None, tmp: Path) -> None:
@@ -163,23 +175,29 @@ def agreement(args, base_root: str | None, tmp: Path) -> None:
                            (simulate_rigid(r, disc=disc).summary() for r in rels)])
         t_single = time.process_time() - t0
         out = {}
-        for label, root in [("current", str(ROOT))] + ([("baseline", base_root)]
-                                                        if base_root else []):
+        engines = args.engine.split(",")
+        sides: list[tuple[str, str, str | None]] = [(e, str(ROOT), e) for e in engines]
+        if base_root:
+            sides.append(("baseline", base_root, None))
+        for label, root, engine in sides:
             dump = str(tmp / f"{label}-{disc}.npz")
-            run_child(root, disc, n, 1, 1, seed=7, dump=dump, tol=args.tol)
+            run_child(root, disc, n, 1, 1, seed=7, dump=dump, tol=args.tol, engine=engine)
             z = np.load(dump)
             out[label] = np.stack([z[k] for k in keys], axis=1)
             if not z["landed"].all():
                 print(f"  {disc} {label}: {int((~z['landed']).sum())} throws did not land")
-        d = np.abs(out["current"] - single)
-        print(f"{disc}: batch - single: distance max {d[:, 0].max() * 100:.4f} cm "
-              f"(p99 {np.percentile(d[:, 0], 99) * 100:.4f}), flight time max "
-              f"{d[:, 1].max() * 1e3:.4f} ms, max height max {d[:, 2].max() * 100:.4f} cm; "
-              f"{int((d[:, 0] > 0.01).sum())} of {n} beyond 1 cm in distance "
-              f"(single runs {t_single:.1f} s CPU)")
-        if base_root:
-            e = np.abs(out["current"] - out["baseline"])
-            print(f"{disc}: batch - baseline batch: distance max {e[:, 0].max():.3g} m, "
+        for e in engines:
+            d = np.abs(out[e] - single)
+            print(f"{disc}: batch ({e}) - single: distance max {d[:, 0].max() * 100:.4f} cm "
+                  f"(p99 {np.percentile(d[:, 0], 99) * 100:.4f}), flight time max "
+                  f"{d[:, 1].max() * 1e3:.4f} ms, max height max {d[:, 2].max() * 100:.4f} cm; "
+                  f"{int((d[:, 0] > 0.01).sum())} of {n} beyond 1 cm in distance "
+                  f"(single runs {t_single:.1f} s CPU)")
+        pairs = [("c", "numpy")] if {"c", "numpy"} <= set(out) else []
+        pairs += [(e, "baseline") for e in engines if base_root]
+        for a, b in pairs:
+            e = np.abs(out[a] - out[b])
+            print(f"{disc}: batch {a} - batch {b}: distance max {e[:, 0].max():.3g} m, "
                   f"flight time max {e[:, 1].max():.3g} s, max height max {e[:, 2].max():.3g} m; "
                   f"bit-identical throws {int(np.all(e == 0, axis=1).sum())} of {n}")
 
@@ -191,22 +209,22 @@ def floor(args) -> None:
 
     n = int(args.n.split(",")[0])
     cols = release_arrays(releases(n))
-    for disc in args.disc.split(","):
-        full = simulate_batch(cols, disc=disc)
+    for disc, engine in ((d, e) for d in args.disc.split(",") for e in args.engine.split(",")):
+        full = simulate_batch(cols, disc=disc, engine=engine)
         slow = np.argsort(full.flight_time_s)[-8:]
         best = None
         for i in slow:
             one = {k: v[i:i + 1] for k, v in cols.items()}
-            simulate_batch(one, disc=disc)
+            simulate_batch(one, disc=disc, engine=engine)
             cpu = math.inf
             for _ in range(args.repeats):
                 c0 = time.process_time()
-                r = simulate_batch(one, disc=disc)
+                r = simulate_batch(one, disc=disc, engine=engine)
                 cpu = min(cpu, time.process_time() - c0)
             if best is None or r.n_steps > best[0]:
                 best = (r.n_steps, cpu)
         sweeps, cpu = best
-        print(f"{disc}: N = {n} takes {full.n_steps} sweeps; its slowest throw alone "
+        print(f"{disc} ({engine}): N = {n} takes {full.n_steps} sweeps; its slowest throw alone "
               f"{sweeps} sweeps in {cpu:.3f} s CPU = {cpu / sweeps * 1e6:.0f} us per sweep at "
               f"width 1, so N = {n} on any number of processes needs >= {cpu:.3f} s: "
               f"<= {n / cpu:.0f} traj/s (load {_load()})")
@@ -250,6 +268,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--tol", type=float, default=1e-5,
                     help="the batch's step-control tolerance (default 1e-5, simulate_batch's)")
+    ap.add_argument("--engine", default="c,numpy",
+                    help="simulate_batch engines (comma separated; default c,numpy)")
     ap.add_argument("--baseline", metavar="REV", help="also run the host package of git REV")
     ap.add_argument("--agree", type=int, default=0, metavar="N",
                     help="compare N releases with single runs (and the baseline)")
