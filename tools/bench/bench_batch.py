@@ -225,8 +225,8 @@ def floor(args) -> None:
                 best = (r.n_steps, cpu)
         sweeps, cpu = best
         print(f"{disc} ({engine}): N = {n} takes {full.n_steps} sweeps; its slowest throw alone "
-              f"{sweeps} sweeps in {cpu:.3f} s CPU = {cpu / sweeps * 1e6:.0f} us per sweep at "
-              f"width 1, so N = {n} on any number of processes needs >= {cpu:.3f} s: "
+              f"{sweeps} sweeps in {cpu:.4g} s CPU = {cpu / sweeps * 1e6:.3g} us per sweep at "
+              f"width 1, so N = {n} on any number of processes needs >= {cpu:.4g} s: "
               f"<= {n / cpu:.0f} traj/s (load {_load()})")
 
 
