@@ -23,6 +23,9 @@ HELP = "write a synthetic session card (catch-throw-hold) and CARD's .truth.json
 RATE_HZ = (10.0, 400.0)
 #: |spin| a disc thrown by hand can have, rad/s (~1400 rpm; records are near 1300)
 MAX_SPIN_RAD_S = 150.0
+#: throws in one session: 10 000 is about 36 hours of throwing (the generator streams
+#: the session, so its memory does not grow with it; the card is ~30 kB a throw at 40 Hz)
+MAX_THROWS = 10_000
 #: the sensor lies on the disc (radius ~0.14 m): offsets within +-0.2 m
 MAX_OFFSET_M = 0.2
 
@@ -48,8 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="card file to write; the truth goes to CARD without .txt + .truth.json")
     p.add_argument("--seed", type=int_range(0, 2**32 - 1), default=1,
                    help="random seed, 0 to 2^32-1 (default 1)")
-    p.add_argument("--throws", type=int_range(0, 1000), default=None, metavar="N",
-                   help="number of throws (default: the 12-throw example mix)")
+    p.add_argument("--throws", type=int_range(0, MAX_THROWS), default=None, metavar="N",
+                   help=f"number of throws, 0-{MAX_THROWS} (default: the 12-throw example mix)")
     p.add_argument("--kinds", default=None, metavar="K,K,...",
                    help="throw kinds in order: backhand_long, backhand_short, forehand, hammer, "
                         "slow (overrides --throws)")
@@ -91,7 +94,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from host.synth import SensorModel, SynthConfig, synthesize, write
+    from host.synth import SensorModel, SynthConfig, synthesize_card
     from host.synth.output import WriterError
     from host.synth.sensor import mount_matrix
     from host.synth.session import KINDS
@@ -125,13 +128,13 @@ def run(args: argparse.Namespace) -> int:
                       speed_scale=args.speed_scale, hand=args.hand,
                       power_cut=not args.no_power_cut, sensor=sensor)
     try:
-        result = synthesize(cfg)
-        info = write(result, args.output, writer=args.writer)
+        result = synthesize_card(cfg, args.output, writer=args.writer)
     except WriterError as exc:
         return error(NAME, str(exc), 1)
     except OSError as exc:
         return error(NAME, f"cannot write {args.output}: {exc.strerror or exc}", 1)
     flights = result.truth["flights"]
+    info = {"card": result.card, "truth": result.truth_path, "writer": result.writer}
     if args.json:
         print(json.dumps({**info, "flights": len(flights),
                           "ticks": result.truth["session"]["ticks"],

@@ -11,13 +11,15 @@ truth file. See docs/synthetic.md.
 
 from host.synth.generate import (
            TRUTH_FORMAT,
+           CardResult,
            SynthConfig,
            SynthResult,
            synthesize,
+           synthesize_card,
            truth_path,
            write,
 )
 from host.synth.sensor import SensorModel
 
-__all__ = ["TRUTH_FORMAT", "SensorModel", "SynthConfig", "SynthResult", "synthesize",
-           "truth_path", "write"]
+__all__ = ["TRUTH_FORMAT", "CardResult", "SensorModel", "SynthConfig", "SynthResult",
+           "synthesize", "synthesize_card", "truth_path", "write"]

@@ -63,21 +63,42 @@ def integrate_body_rates(q0: np.ndarray, t_s: np.ndarray, omega_body: np.ndarray
     return quat.normalize(out)
 
 
+class Joiner:
+    """``concat`` one part at a time: each part comes back without a first node
+    that repeats the previous part's last instant, its attitudes' signs continued
+    from the parts before (so the joined parts equal ``concat`` of them all, bit
+    for bit)."""
+
+    def __init__(self) -> None:
+        self._t_last = -np.inf
+        self._q_last: np.ndarray | None = None    # last node's attitude as its part gave it
+        self._flip_last = 1.0                     # and the sign applied to it
+
+    def add(self, p: Motion) -> Motion:
+        keep = p.t_s > self._t_last + 1e-12
+        q = np.array(p.quat_wxyz[keep], dtype=float)
+        if len(q):
+            prev = q[:1] if self._q_last is None else self._q_last[None, :]
+            chain = np.concatenate([prev, q])
+            dots = np.sum(chain[1:] * chain[:-1], axis=-1)
+            flips = self._flip_last * np.cumprod(np.where(dots < 0, -1.0, 1.0))
+            self._q_last = q[-1].copy()
+            self._flip_last = float(flips[-1])
+            q = q * flips[:, None]
+            self._t_last = float(p.t_s[keep][-1])
+        return Motion(p.t_s[keep], q.reshape(-1, 4), p.omega_body_rad_s[keep],
+                      p.acc_world_mps2[keep])
+
+
 def concat(parts: list[Motion]) -> Motion:
     """Join motions end to end; a part starting where the previous ended drops
     its first node."""
-    ts, qs, ws, accs = [], [], [], []
-    t_last = -np.inf
-    for p in parts:
-        keep = p.t_s > t_last + 1e-12
-        ts.append(p.t_s[keep])
-        qs.append(p.quat_wxyz[keep])
-        ws.append(p.omega_body_rad_s[keep])
-        accs.append(p.acc_world_mps2[keep])
-        if keep.any():
-            t_last = float(p.t_s[keep][-1])
-    return Motion(np.concatenate(ts), quat.continuous(np.concatenate(qs)),
-                  np.concatenate(ws), np.concatenate(accs))
+    j = Joiner()
+    joined = [j.add(p) for p in parts]
+    return Motion(np.concatenate([m.t_s for m in joined]),
+                  np.concatenate([m.quat_wxyz for m in joined]),
+                  np.concatenate([m.omega_body_rad_s for m in joined]),
+                  np.concatenate([m.acc_world_mps2 for m in joined]))
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,8 @@ Numbers and their sources are in docs/synthetic.md.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 from dataclasses import dataclass, replace
 
@@ -196,61 +198,147 @@ def _held(t_s: np.ndarray, odr_hz: float, phase_s: float) -> tuple[np.ndarray, n
     return idx / odr_hz + phase_s, idx.astype(np.int64)
 
 
-def _chip_noise(idx: np.ndarray, sigma: float, rng) -> np.ndarray:
-    """White noise per chip output (a held output read twice reads the same)."""
-    uniq, inv = np.unique(idx, return_inverse=True)
-    return rng.normal(0.0, sigma, size=(len(uniq), 3))[inv.reshape(-1)]
+#: rows of noise drawn at a time when a chip's noise stream is skipped over
+_SKIP_ROWS = 1 << 16
+
+
+class _ChipNoise:
+    """White noise per chip output (a held output read twice reads the same),
+    drawn in output order from the chip's own place in the random stream, so
+    the ticks can be read in consecutive chunks and get the draws one call over
+    all of them would give."""
+
+    def __init__(self, rng, sigma: float, n_outputs: int) -> None:
+        self._rng = copy.deepcopy(rng)      # this chip's draws start here
+        self._sigma = sigma
+        self._last_idx: int | None = None
+        self._last_row = np.zeros(3)
+        left = n_outputs                    # the caller's stream goes on after them
+        while left > 0:
+            k = min(left, _SKIP_ROWS)
+            rng.normal(0.0, sigma, size=(k, 3))
+            left -= k
+
+    def rows(self, idx: np.ndarray) -> np.ndarray:
+        uniq, inv = np.unique(idx, return_inverse=True)
+        if len(uniq) == 0:
+            return np.zeros((0, 3))
+        carry = self._last_idx is not None and int(uniq[0]) == self._last_idx
+        if self._last_idx is not None and int(uniq[0]) < self._last_idx:
+            raise ValueError("sensor reads must come in time order")
+        new = self._rng.normal(0.0, self._sigma, size=(len(uniq) - int(carry), 3))
+        rows = np.concatenate([self._last_row[None, :], new]) if carry else new
+        self._last_idx = int(uniq[-1])
+        self._last_row = rows[-1].copy()
+        return rows[inv.reshape(-1)]
+
+
+def _n_outputs(t_s: np.ndarray, odr_hz: float, phase_s: float) -> int:
+    return len(np.unique(_held(t_s, odr_hz, phase_s)[1]))
+
+
+class SensorStream:
+    """The sensor model over one schedule, read in consecutive chunks of ticks.
+
+    The random draws are those of one ``measure`` call over the whole schedule
+    (phases, biases, then each chip's noise in output order), so reading the
+    ticks in any chunks gives the same samples; ``rng`` is left where
+    ``measure`` leaves it. Each chunk needs the motion around its ticks only
+    (``read``)."""
+
+    def __init__(self, sched: Schedule, model: SensorModel, rng) -> None:
+        if model.gyro_odr_hz is None or model.accel_odr_hz is None:
+            raise ValueError("measure: resolve the ODRs first (SensorModel.for_rate)")
+        t = sched.t_s
+        k = model.noise_scale
+        self.sched, self.model = sched, model
+        self.m_ds = mount_matrix(model.mount_axes)
+        self.offset_m = np.asarray(model.offset_m, dtype=float)
+        self.gyro_phase_s = rng.uniform(0, 1 / model.gyro_odr_hz)
+        self.g_bias = rng.normal(0, model.gyro_bias_sigma_dps * DEG * k, size=3)
+        g_sigma = model.gyro_noise_dps_rthz * DEG * math.sqrt(model.gyro_bandwidth_hz * math.pi / 2)
+        self._g_noise = _ChipNoise(rng, g_sigma * k,
+                                   _n_outputs(t, model.gyro_odr_hz, self.gyro_phase_s))
+        self.accel_phase_s = rng.uniform(0, 1 / model.accel_odr_hz)
+        self.a_bias = rng.normal(0, model.accel_bias_sigma_mg * 1e-3 * G0 * k, size=3)
+        self._a_noise = _ChipNoise(rng, model.accel_noise_mg * 1e-3 * G0 * k,
+                                   _n_outputs(t, model.accel_odr_hz, self.accel_phase_s))
+        self.m_bias = np.zeros(3)
+        self._m_noise: _ChipNoise | None = None
+        if model.mag_present:
+            self.mag_phase_s = rng.uniform(0, 1 / model.mag_odr_hz)
+            self.m_bias = rng.normal(0, model.mag_hard_iron_sigma_uT * 1e-6 * k, size=3)
+            self._m_noise = _ChipNoise(rng, model.mag_noise_uT * 1e-6 * k,
+                                       _n_outputs(t, model.mag_odr_hz, self.mag_phase_s))
+        self.biases = {"gyro_rad_s": self.g_bias.tolist(), "accel_mps2": self.a_bias.tolist(),
+                       "mag_T": self.m_bias.tolist()}
+
+    @property
+    def read_lag_s(self) -> float:
+        """How far before its tick a read's chip output can be (its ODR period)."""
+        odrs = [self.model.gyro_odr_hz, self.model.accel_odr_hz]
+        if self.model.mag_present:
+            odrs.append(self.model.mag_odr_hz)
+        return 1.0 / min(float(o) for o in odrs if o)
+
+    def read(self, motion: Motion, a: int, b: int,
+             span_s: tuple[float, float] | None = None) -> Samples:
+        """Samples of ticks ``a`` to ``b - 1``; ``motion`` must hold the nodes around
+        their reads, ``span_s`` is the whole motion's (first, last) instant
+        (default: ``motion``'s own)."""
+        model = self.model
+        assert model.gyro_odr_hz is not None and model.accel_odr_hz is not None
+        lo, hi = (motion.t_s[0], motion.t_s[-1]) if span_s is None else span_s
+        t = self.sched.t_s[a:b]
+        m_ds, r = self.m_ds, self.offset_m
+        g_world = np.array([0.0, 0.0, -G0])
+
+        # gyro
+        tg, ig = _held(t, model.gyro_odr_hz, self.gyro_phase_s)
+        kg = at(motion, np.clip(tg, lo, hi))
+        w_sensor = kg.omega_body_rad_s @ m_ds          # = (M^T w)^T row-wise
+        gyro = w_sensor + self.g_bias + self._g_noise.rows(ig)
+        if model.gyro_clip_dps is not None:
+            gyro = np.clip(gyro, *model.gyro_clip_rad_s)
+        gyro_counts = quantize(gyro, model.gyro_lsb, *GYRO_RAW)
+
+        # accelerometer: specific force at the sensor's position
+        ta, ia = _held(t, model.accel_odr_hz, self.accel_phase_s)
+        ka = at(motion, np.clip(ta, lo, hi))
+        f_cm = quat.rotate_inverse(ka.quat_wxyz, ka.acc_world_mps2 - g_world)
+        w = ka.omega_body_rad_s
+        f = f_cm + np.cross(ka.alpha_body_rad_s2, r) + np.cross(w, np.cross(w, r))
+        f_sensor = f @ m_ds
+        acc = f_sensor + self.a_bias + self._a_noise.rows(ia)
+        acc_counts = quantize(acc, model.accel_lsb, *ACCEL_RAW)
+
+        mag = mag_counts = None
+        if self._m_noise is not None:
+            tm, im = _held(t, model.mag_odr_hz, self.mag_phase_s)
+            km = at(motion, np.clip(tm, lo, hi))
+            bw = np.broadcast_to(model.field_world_T(), (len(t), 3))
+            b_s = quat.rotate_inverse(km.quat_wxyz, bw) @ m_ds + self.m_bias \
+                + self._m_noise.rows(im)
+            mag_counts = quantize(b_s, np.array(MAG_LSB_T_13), *MAG_RAW)
+            mag = mag_counts * np.array(MAG_LSB_T_13)
+
+        return Samples(
+            t_us=self.sched.t_us[a:b], lost=self.sched.lost[a:b],
+            acc_mps2=acc_counts * model.accel_lsb, gyro_rad_s=gyro_counts * model.gyro_lsb,
+            mag_T=mag, acc_counts=acc_counts, gyro_counts=gyro_counts, mag_counts=mag_counts,
+            true_gyro_rad_s=w_sensor, true_acc_mps2=f_sensor, biases=self.biases)
+
+
+def concat_samples(chunks: list[Samples]) -> Samples:
+    """Consecutive chunks of one schedule's samples as one ``Samples``."""
+    def cat(name: str):
+        parts = [getattr(c, name) for c in chunks]
+        return None if parts[0] is None else np.concatenate(parts)
+    out = {f.name: cat(f.name) for f in dataclasses.fields(Samples) if f.name != "biases"}
+    return Samples(**out, biases=chunks[0].biases)
 
 
 def measure(motion: Motion, sched: Schedule, model: SensorModel, rng) -> Samples:
     """Sensor readings of ``motion`` at the ticks of ``sched`` (ODRs must be
     resolved: ``model.for_rate(rate)``)."""
-    if model.gyro_odr_hz is None or model.accel_odr_hz is None:
-        raise ValueError("measure: resolve the ODRs first (SensorModel.for_rate)")
-    t = sched.t_s
-    m_ds = mount_matrix(model.mount_axes)
-    r = np.asarray(model.offset_m, dtype=float)
-    k = model.noise_scale
-    g_world = np.array([0.0, 0.0, -G0])
-
-    # gyro
-    tg, ig = _held(t, model.gyro_odr_hz, rng.uniform(0, 1 / model.gyro_odr_hz))
-    kg = at(motion, tg)
-    w_sensor = kg.omega_body_rad_s @ m_ds          # = (M^T w)^T row-wise
-    g_bias = rng.normal(0, model.gyro_bias_sigma_dps * DEG * k, size=3)
-    g_sigma = model.gyro_noise_dps_rthz * DEG * math.sqrt(model.gyro_bandwidth_hz * math.pi / 2)
-    gyro = w_sensor + g_bias + _chip_noise(ig, g_sigma * k, rng)
-    if model.gyro_clip_dps is not None:
-        gyro = np.clip(gyro, *model.gyro_clip_rad_s)
-    gyro_counts = quantize(gyro, model.gyro_lsb, *GYRO_RAW)
-
-    # accelerometer: specific force at the sensor's position
-    ta, ia = _held(t, model.accel_odr_hz, rng.uniform(0, 1 / model.accel_odr_hz))
-    ka = at(motion, ta)
-    f_cm = quat.rotate_inverse(ka.quat_wxyz, ka.acc_world_mps2 - g_world)
-    w = ka.omega_body_rad_s
-    f = f_cm + np.cross(ka.alpha_body_rad_s2, r) + np.cross(w, np.cross(w, r))
-    f_sensor = f @ m_ds
-    a_bias = rng.normal(0, model.accel_bias_sigma_mg * 1e-3 * G0 * k, size=3)
-    acc = f_sensor + a_bias + _chip_noise(ia, model.accel_noise_mg * 1e-3 * G0 * k, rng)
-    acc_counts = quantize(acc, model.accel_lsb, *ACCEL_RAW)
-
-    mag = mag_counts = None
-    m_bias = np.zeros(3)
-    if model.mag_present:
-        tm, im = _held(t, model.mag_odr_hz, rng.uniform(0, 1 / model.mag_odr_hz))
-        km = at(motion, tm)
-        b = quat.rotate_inverse(km.quat_wxyz, np.broadcast_to(model.field_world_T(), (len(t), 3)))
-        m_bias = rng.normal(0, model.mag_hard_iron_sigma_uT * 1e-6 * k, size=3)
-        b_s = b @ m_ds + m_bias + _chip_noise(im, model.mag_noise_uT * 1e-6 * k, rng)
-        mag_counts = quantize(b_s, np.array(MAG_LSB_T_13), *MAG_RAW)
-        mag = mag_counts * np.array(MAG_LSB_T_13)
-
-    return Samples(
-        t_us=sched.t_us, lost=sched.lost,
-        acc_mps2=acc_counts * model.accel_lsb, gyro_rad_s=gyro_counts * model.gyro_lsb,
-        mag_T=mag, acc_counts=acc_counts, gyro_counts=gyro_counts, mag_counts=mag_counts,
-        true_gyro_rad_s=w_sensor, true_acc_mps2=f_sensor,
-        biases={"gyro_rad_s": g_bias.tolist(), "accel_mps2": a_bias.tolist(),
-                "mag_T": m_bias.tolist()},
-    )
+    return SensorStream(sched, model, rng).read(motion, 0, len(sched.t_us))

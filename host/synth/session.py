@@ -9,6 +9,8 @@ then samples that motion.
 from __future__ import annotations
 
 import math
+import tempfile
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -193,31 +195,127 @@ def _shift(m: Motion, t0: float) -> Motion:
     return Motion(m.t_s + t0, m.quat_wxyz, m.omega_body_rad_s, m.acc_world_mps2)
 
 
-def build_session(plan: SessionPlan, dt_s: float = 1e-3, gyro_limit_rad_s: float = 40.03,
-                  t0_s: float = 0.0, inertia_ratio: float | None = None) -> Session:
-    """The true motion of the whole session and the truth of every flight."""
-    rng = np.random.default_rng(plan.seed + 7919)
-    parts: list[Motion] = []
-    flights: list[FlightTruth] = []
-    t = t0_s
+class FlightStore:
+    """The simulated flights, in throw order, kept in an unnamed temporary file
+    between the two passes over a session (a long session's flights on the 1 ms
+    grid would not fit in memory; a file is written and read once, faster than
+    simulating every flight twice). Use as a context manager."""
 
-    def add(m: Motion) -> None:
-        nonlocal t
-        parts.append(_shift(m, t))
+    def __init__(self) -> None:
+        self._fh = tempfile.TemporaryFile()
+        self._reading = False
+
+    def put(self, *arrays: np.ndarray) -> None:
+        for a in arrays:
+            np.save(self._fh, np.asarray(a), allow_pickle=False)
+
+    def get(self, n: int) -> list[np.ndarray]:
+        if not self._reading:
+            self._fh.seek(0)
+            self._reading = True
+        return [np.load(self._fh, allow_pickle=False) for _ in range(n)]
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self) -> FlightStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class SessionTimes:
+    """What the first pass over a session knows before any handling motion is
+    made: when the session ends and the last catch (seconds since power-up)."""
+
+    t_end_s: float
+    last_catch_s: float | None
+
+
+def _flight_stats(fl, fm: Motion, gyro_limit_rad_s: float) -> dict:
+    """The truth of one flight that its own motion gives (times are added later)."""
+    w_b = fm.omega_body_rad_s
+    tf = fm.t_s
+    v_catch = np.asarray(fl.vel_mps)[min(len(fm.t_s), len(fl.vel_mps)) - 1]
+    return dict(
+        spin_release_rad_s=float(w_b[0, 2]),
+        spin_mean_rad_s=_mean(tf, w_b[:, 2]),
+        spin_decay_per_s=_decay_rate(tf, w_b[:, 2]),
+        wobble_release_rad_s=float(np.hypot(*w_b[0, :2])),
+        wobble_decay_per_s=_decay_rate(tf, np.hypot(w_b[:, 0], w_b[:, 1])),
+        saturated=bool(np.any(np.abs(w_b[:, 2]) > gyro_limit_rad_s)),
+        catch_speed_mps=float(np.linalg.norm(v_catch)),
+        flight_source=str(fl.info.get("flight_source", fl.model)),
+        spin_air_rad_s=-_phase_rate(tf, quat.rotate_inverse(
+            fm.quat_wxyz, np.asarray(fl.vel_mps)[:len(tf)])),
+        wobble_phase_rate_rad_s=_phase_rate(tf, w_b),
+        spin_min_abs_rad_s=float(np.min(np.abs(w_b[:, 2]))),
+        spin_max_abs_rad_s=float(np.max(np.abs(w_b[:, 2]))),
+        extra={"landed": bool(fl.landed), "distance_m": float(np.hypot(
+            *(fl.pos_m[len(fm.t_s) - 1, :2] - fl.pos_m[0, :2])))},
+    )
+
+
+def simulate_flights(plan: SessionPlan, store: FlightStore, dt_s: float = 1e-3,
+                     gyro_limit_rad_s: float = 40.03, t0_s: float = 0.0,
+                     inertia_ratio: float | None = None) -> tuple[SessionTimes, list[dict]]:
+    """First pass: every throw's flight simulated (to ``store``) and its own truth;
+    the session's end from the phase durations (each handling phase lasts exactly
+    its planned duration; a flight until its catch)."""
+    stats = []
+    t = t0_s + plan.start_hold_s
+    last_catch = None
+    for th in plan.throws:
+        fl = simulate_flight(th.release, dt_s, inertia_ratio=inertia_ratio)
+        fm = flight_to_motion(fl, _catch_time(fl, th.catch_height_m))
+        v_catch = np.asarray(fl.vel_mps)[min(len(fm.t_s), len(fl.vel_mps)) - 1]
+        store.put(fm.t_s, fm.quat_wxyz, fm.omega_body_rad_s, fm.acc_world_mps2,
+                  quat.normalize(np.asarray(fl.quat_wxyz, dtype=float)[0]), v_catch)
+        stats.append(_flight_stats(fl, fm, gyro_limit_rad_s))
+        if th.carry_s > 0:
+            t = t + th.carry_s
+        t = t + th.hold_s
+        t = t + th.grip_s
+        t = t + th.swing_s
+        t = t + fm.t_end
+        last_catch = t
+        t = t + th.catch_s
+        t = t + th.settle_s
+    t = t + plan.end_hold_s
+    return SessionTimes(t_end_s=t, last_catch_s=last_catch), stats
+
+
+def session_parts(plan: SessionPlan, store: FlightStore, stats: list[dict], dt_s: float = 1e-3,
+                  t0_s: float = 0.0) -> Iterator[Motion | FlightTruth]:
+    """Second pass: the session's motion, phase by phase in session time (each a
+    ``Motion``, to be joined in order), and after each flight's motion its
+    ``FlightTruth``. Flights come from ``store`` (``simulate_flights``)."""
+    rng = np.random.default_rng(plan.seed + 7919)
+    t = t0_s
+    last: Motion | None = None
+
+    def shifted(m: Motion) -> Motion:
+        nonlocal t, last
+        last = m
+        out = _shift(m, t)
         t = t + m.t_end
+        return out
 
     q = handling.level_attitude(rng, 5.0)
-    add(handling.hold(plan.start_hold_s, q, rng, dt_s, tremor_scale=0.2))
-    q = parts[-1].q_end
+    yield shifted(handling.hold(plan.start_hold_s, q, rng, dt_s, tremor_scale=0.2))
     for i, th in enumerate(plan.throws):
+        assert last is not None
+        q = last.q_end
         if th.carry_s > 0:
-            add(handling.carry(th.carry_s, q, rng, dt_s))
-            q = parts[-1].q_end
-        add(handling.hold(th.hold_s, q, rng, dt_s))
-        q = parts[-1].q_end
+            yield shifted(handling.carry(th.carry_s, q, rng, dt_s))
+            q = last.q_end
+        yield shifted(handling.hold(th.hold_s, q, rng, dt_s))
+        q = last.q_end
+        t_fm, q_fm, w_fm, a_fm, q_rel, v_catch = store.get(6)
+        fm = Motion(t_fm, q_fm, w_fm, a_fm)
         rel = th.release
-        fl = simulate_flight(rel, dt_s, inertia_ratio=inertia_ratio)
-        q_rel = quat.normalize(np.asarray(fl.quat_wxyz, dtype=float)[0])
         sign = 1.0 if rel.spin_rad_s >= 0 else -1.0
         # swing start: the release tilt turned back against the spin, about world z
         q_start = quat.multiply(quat.from_axis_angle([0, 0, 1], -sign * th.sweep_rad), q_rel)
@@ -226,45 +324,36 @@ def build_session(plan: SessionPlan, dt_s: float = 1e-3, gyro_limit_rad_s: float
             math.cos(rel.launch_angle_rad) * math.sin(rel.heading_rad),
             math.sin(rel.launch_angle_rad)])
         back = -0.35 * v_rel / max(rel.speed_mps, 1e-9)
-        add(handling.reorient(th.grip_s, q, q_start, dt_s, displacement_m=back))
+        yield shifted(handling.reorient(th.grip_s, q, q_start, dt_s, displacement_m=back))
         left = np.array([-math.sin(rel.heading_rad), math.cos(rel.heading_rad), 0.0])
         lateral = 0.25 * rel.speed_mps * sign * left
-        add(handling.swing(th.swing_s, parts[-1].q_end, q_rel, rel.spin_rad_s, v_rel,
-                           lateral, dt_s))
+        yield shifted(handling.swing(th.swing_s, last.q_end, q_rel, rel.spin_rad_s, v_rel,
+                                     lateral, dt_s))
         t_release = t
-        t_fl = _catch_time(fl, th.catch_height_m)
-        fm = flight_to_motion(fl, t_fl)
         # join: the flight's own first attitude is the release attitude
-        add(fm)
+        yield shifted(fm)
         t_catch = t
-        w_b = fm.omega_body_rad_s
-        tf = fm.t_s
-        v_catch = np.asarray(fl.vel_mps)[min(len(fm.t_s), len(fl.vel_mps)) - 1]
-        flights.append(FlightTruth(
-            index=i + 1, kind=th.kind, release_t_s=t_release, catch_t_s=t_catch,
-            duration_s=t_catch - t_release,
-            spin_release_rad_s=float(w_b[0, 2]),
-            spin_mean_rad_s=_mean(tf, w_b[:, 2]),
-            spin_decay_per_s=_decay_rate(tf, w_b[:, 2]),
-            wobble_release_rad_s=float(np.hypot(*w_b[0, :2])),
-            wobble_decay_per_s=_decay_rate(tf, np.hypot(w_b[:, 0], w_b[:, 1])),
-            saturated=bool(np.any(np.abs(w_b[:, 2]) > gyro_limit_rad_s)),
-            release=_release_dict(rel), catch_speed_mps=float(np.linalg.norm(v_catch)),
-            flight_source=str(fl.info.get("flight_source", fl.model)),
-            spin_air_rad_s=-_phase_rate(tf, quat.rotate_inverse(
-                fm.quat_wxyz, np.asarray(fl.vel_mps)[:len(tf)])),
-            wobble_phase_rate_rad_s=_phase_rate(tf, w_b),
-            spin_min_abs_rad_s=float(np.min(np.abs(w_b[:, 2]))),
-            spin_max_abs_rad_s=float(np.max(np.abs(w_b[:, 2]))),
-            extra={"landed": bool(fl.landed), "distance_m": float(np.hypot(
-                *(fl.pos_m[len(fm.t_s) - 1, :2] - fl.pos_m[0, :2])))},
-        ))
-        add(handling.catch(th.catch_s, fm.q_end, w_b[-1], v_catch, rng, dt_s))
+        yield FlightTruth(index=i + 1, kind=th.kind, release_t_s=t_release, catch_t_s=t_catch,
+                          duration_s=t_catch - t_release, release=_release_dict(rel),
+                          **stats[i])
+        yield shifted(handling.catch(th.catch_s, fm.q_end, fm.omega_body_rad_s[-1], v_catch,
+                                     rng, dt_s))
         q_hold = handling.level_attitude(rng, 12.0)
-        add(handling.reorient(th.settle_s, parts[-1].q_end, q_hold, dt_s))
-        q = parts[-1].q_end
-    add(handling.hold(plan.end_hold_s, q, rng, dt_s))
-    return Session(plan=plan, motion=concat(parts), flights=tuple(flights), t_end_s=t)
+        yield shifted(handling.reorient(th.settle_s, last.q_end, q_hold, dt_s))
+    assert last is not None
+    yield shifted(handling.hold(plan.end_hold_s, last.q_end, rng, dt_s))
+
+
+def build_session(plan: SessionPlan, dt_s: float = 1e-3, gyro_limit_rad_s: float = 40.03,
+                  t0_s: float = 0.0, inertia_ratio: float | None = None) -> Session:
+    """The true motion of the whole session and the truth of every flight, in
+    memory (short sessions; ``host.synth.generate`` streams long ones)."""
+    with FlightStore() as store:
+        times, stats = simulate_flights(plan, store, dt_s, gyro_limit_rad_s, t0_s, inertia_ratio)
+        items = list(session_parts(plan, store, stats, dt_s, t0_s))
+    flights = tuple(x for x in items if isinstance(x, FlightTruth))
+    motion = concat([x for x in items if isinstance(x, Motion)])
+    return Session(plan=plan, motion=motion, flights=flights, t_end_s=times.t_end_s)
 
 
 def _release_dict(rel: ReleaseState) -> dict:
