@@ -185,11 +185,18 @@ def _stream(cfg: SynthConfig, sink: SampleSink) -> _Streamed:
         prev = prev_before = Motion(np.zeros(0), np.zeros((0, 4)), np.zeros((0, 3)),
                                     np.zeros((0, 3)))
 
+        # np.gradient (the angular acceleration at the nodes) picks its formula by
+        # whether the whole grid is uniform: a stretch is read only once it is known
+        # not to be (at once in practice); a uniform session is read whole at the end
+        d0: float | None = None
+        nonuniform = False
+        t_last = -np.inf
+
         def read_to(b: int) -> None:
             nonlocal done
             if b <= done:
                 return
-            chunk = sensors.read(window.motion, done, b, span)
+            chunk = sensors.read(window.motion, done, b, span, False if nonuniform else None)
             gz[done:b] = chunk.gyro_counts[:, 2]
             sink.samples(chunk)
             done = b
@@ -206,8 +213,14 @@ def _stream(cfg: SynthConfig, sink: SampleSink) -> _Streamed:
             prev_before, prev = prev, joined
             sink.motion(joined)
             window.extend(joined)
+            steps = np.diff(np.concatenate([[t_last], joined.t_s]) if d0 is not None
+                            else joined.t_s)
+            t_last = float(joined.t_s[-1])
+            if d0 is None and len(steps):
+                d0 = float(steps[0])
+            nonuniform = nonuniform or bool(np.any(steps != d0))
             wt = window.motion.t_s
-            if len(wt) > 3:      # every read of these ticks lies inside the window
+            if nonuniform and len(wt) > 3:   # every read of these ticks lies inside the window
                 read_to(int(np.searchsorted(t_ticks, wt[-3], side="left")))
         if float(window.motion.t_s[-1]) != times.t_end_s:
             raise RuntimeError("synth: the session's two passes disagree on its end")

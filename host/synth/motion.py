@@ -112,11 +112,39 @@ class Kinematics:
     acc_world_mps2: np.ndarray
 
 
-def at(m: Motion, t_s: np.ndarray) -> Kinematics:
+def node_derivative(y: np.ndarray, t_s: np.ndarray, uniform: bool) -> np.ndarray:
+    """d y / d t at the nodes along axis 0, the arithmetic of ``np.gradient(y, t_s,
+    axis=0)`` (second order inside, first order at the ends) with its choice of
+    formula given: ``uniform`` as np.gradient picks it for the whole grid that
+    ``t_s`` is a stretch of, so a stretch gives the whole grid's values inside."""
+    y = np.asarray(y, dtype=float)
+    out = np.empty_like(y)
+    dx = np.diff(t_s)
+    if uniform:
+        h = dx[0]
+        out[1:-1] = (y[2:] - y[:-2]) / (2.0 * h)
+        out[0] = (y[1] - y[0]) / h
+        out[-1] = (y[-1] - y[-2]) / h
+        return out
+    dx1 = dx[:-1]
+    dx2 = dx[1:]
+    shape = (-1,) + (1,) * (y.ndim - 1)
+    a = (-(dx2) / (dx1 * (dx1 + dx2))).reshape(shape)
+    b = ((dx2 - dx1) / (dx1 * dx2)).reshape(shape)
+    c = (dx1 / (dx2 * (dx1 + dx2))).reshape(shape)
+    out[1:-1] = a * y[:-2] + b * y[1:-1] + c * y[2:]
+    out[0] = (y[1] - y[0]) / dx[0]
+    out[-1] = (y[-1] - y[-2]) / dx[-1]
+    return out
+
+
+def at(m: Motion, t_s: np.ndarray, uniform: bool | None = None) -> Kinematics:
     """Evaluate ``m`` at times ``t_s`` (clamped to the grid's span).
 
     Attitude: the node before, turned by the mean body rate over the
     interval (exact for a constant rate); rates and accelerations: linear.
+    ``uniform``: when ``m`` is a stretch of a longer motion, whether that
+    motion's grid is uniform (``node_derivative``); None: ``m`` is the whole.
     """
     t = np.clip(np.asarray(t_s, dtype=float), m.t_s[0], m.t_s[-1])
     i = np.clip(np.searchsorted(m.t_s, t, side="right") - 1, 0, len(m.t_s) - 2)
@@ -128,7 +156,10 @@ def at(m: Motion, t_s: np.ndarray) -> Kinematics:
     # rotation from node i to node i+1, in body frame of node i
     rel = quat.to_rotvec(quat.multiply(quat.conjugate(m.quat_wxyz[i]), m.quat_wxyz[i + 1]))
     q = quat.normalize(quat.multiply(m.quat_wxyz[i], quat.from_rotvec(rel * u[:, None])))
-    alpha_nodes = np.gradient(m.omega_body_rad_s, m.t_s, axis=0)
+    if uniform is None:
+        alpha_nodes = np.gradient(m.omega_body_rad_s, m.t_s, axis=0)
+    else:
+        alpha_nodes = node_derivative(m.omega_body_rad_s, m.t_s, uniform)
     a0 = alpha_nodes[i]
     a1 = alpha_nodes[i + 1]
     alpha = a0 + (a1 - a0) * u[:, None]

@@ -281,11 +281,12 @@ class SensorStream:
             odrs.append(self.model.mag_odr_hz)
         return 1.0 / min(float(o) for o in odrs if o)
 
-    def read(self, motion: Motion, a: int, b: int,
-             span_s: tuple[float, float] | None = None) -> Samples:
-        """Samples of ticks ``a`` to ``b - 1``; ``motion`` must hold the nodes around
-        their reads, ``span_s`` is the whole motion's (first, last) instant
-        (default: ``motion``'s own)."""
+    def read(self, motion: Motion, a: int, b: int, span_s: tuple[float, float] | None = None,
+             uniform: bool | None = None) -> Samples:
+        """Samples of ticks ``a`` to ``b - 1``. ``motion`` is the whole motion, or a
+        stretch of it holding the nodes around these ticks' reads (3 more each
+        side); then ``span_s`` is the whole motion's (first, last) instant and
+        ``uniform`` whether its grid is uniform (``motion.at``)."""
         model = self.model
         assert model.gyro_odr_hz is not None and model.accel_odr_hz is not None
         lo, hi = (motion.t_s[0], motion.t_s[-1]) if span_s is None else span_s
@@ -295,7 +296,7 @@ class SensorStream:
 
         # gyro
         tg, ig = _held(t, model.gyro_odr_hz, self.gyro_phase_s)
-        kg = at(motion, np.clip(tg, lo, hi))
+        kg = at(motion, np.clip(tg, lo, hi), uniform)
         w_sensor = kg.omega_body_rad_s @ m_ds          # = (M^T w)^T row-wise
         gyro = w_sensor + self.g_bias + self._g_noise.rows(ig)
         if model.gyro_clip_dps is not None:
@@ -304,7 +305,7 @@ class SensorStream:
 
         # accelerometer: specific force at the sensor's position
         ta, ia = _held(t, model.accel_odr_hz, self.accel_phase_s)
-        ka = at(motion, np.clip(ta, lo, hi))
+        ka = at(motion, np.clip(ta, lo, hi), uniform)
         f_cm = quat.rotate_inverse(ka.quat_wxyz, ka.acc_world_mps2 - g_world)
         w = ka.omega_body_rad_s
         f = f_cm + np.cross(ka.alpha_body_rad_s2, r) + np.cross(w, np.cross(w, r))
@@ -315,7 +316,7 @@ class SensorStream:
         mag = mag_counts = None
         if self._m_noise is not None:
             tm, im = _held(t, model.mag_odr_hz, self.mag_phase_s)
-            km = at(motion, np.clip(tm, lo, hi))
+            km = at(motion, np.clip(tm, lo, hi), uniform)
             bw = np.broadcast_to(model.field_world_T(), (len(t), 3))
             b_s = quat.rotate_inverse(km.quat_wxyz, bw) @ m_ds + self.m_bias \
                 + self._m_noise.rows(im)

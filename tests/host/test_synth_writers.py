@@ -5,11 +5,12 @@ is not built (never skipped)."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
 from host.card import read_card
-from host.synth import SensorModel, SynthConfig, synthesize, write
+from host.synth import SensorModel, SynthConfig, synthesize, synthesize_card, write
 from host.synth.output import native_recorder, write_native, write_python
 
 # every test here uses the `recorder` fixture: conftest.py marks them e2e
@@ -76,3 +77,27 @@ def test_identical_cards_with_dropped_samples(tmp_path, recorder):
     s = read_card(tmp_path / "native.txt").sessions[0]
     lost = [e for e in s.events if e.name == "lost"]
     assert sum(int(e.fields["count"]) for e in lost) == int(res.samples.lost.sum())
+
+
+@pytest.mark.usefixtures("recorder")
+@pytest.mark.parametrize("cfg", [
+    SynthConfig(seed=45, kinds=("forehand", "slow"), drop_per_min=20.0),    # power cut
+    SynthConfig(seed=46, kinds=("backhand_short",), rate_hz=100, power_cut=False,
+                sensor=SensorModel(mag_present=False)),
+])
+def test_streamed_native_card_equals_whole_session_card(tmp_path, cfg):
+    res = synthesize_card(cfg, tmp_path / "streamed.txt", writer="native")
+    assert res.writer == "native"
+    write(synthesize(cfg), tmp_path / "whole.txt", writer="native")
+    assert (tmp_path / "streamed.txt").read_bytes() == (tmp_path / "whole.txt").read_bytes()
+
+
+@pytest.mark.usefixtures("recorder")
+def test_example_card_regenerates_byte_for_byte(tmp_path):
+    """tools/make_example_card.sh's command (seed 2015, native writer) gives the
+    bundled card and truth file exactly."""
+    root = Path(__file__).resolve().parents[2]
+    synthesize_card(SynthConfig(seed=2015), tmp_path / "card.txt", writer="native")
+    assert (tmp_path / "card.txt").read_bytes() == (root / "examples" / "card.txt").read_bytes()
+    assert (tmp_path / "card.truth.json").read_bytes() == \
+        (root / "examples" / "card.truth.json").read_bytes()
