@@ -290,7 +290,7 @@ class SensorStream:
         model = self.model
         assert model.gyro_odr_hz is not None and model.accel_odr_hz is not None
         lo, hi = (motion.t_s[0], motion.t_s[-1]) if span_s is None else span_s
-        t = self.sched.t_s[a:b]
+        t = self.sched.t_us[a:b].astype(float) * 1e-6       # = sched.t_s[a:b], not all of it
         m_ds, r = self.m_ds, self.offset_m
         g_world = np.array([0.0, 0.0, -G0])
 

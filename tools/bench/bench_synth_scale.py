@@ -105,6 +105,10 @@ def main() -> int:
                   f"{r['load']:>5.1f}  {r['writer']}", flush=True)
             if r["flights"] != n:
                 raise SystemExit(f"expected {n} flights in the truth, got {r['flights']}")
+            if len(runs) == 2:      # a first ratio, in case the last run is cut short
+                print(f"  so far {args.large}/{args.small}: CPU "
+                      f"{runs[1]['cpu_s'] / runs[0]['cpu_s']:.2f}x, wall "
+                      f"{runs[1]['wall_s'] / runs[0]['wall_s']:.2f}x", flush=True)
     small = [r for r in runs if r["throws"] == args.small]
     large = next(r for r in runs if r["throws"] == args.large)
     k = args.large / args.small
