@@ -4,6 +4,8 @@ Argument parsing, one call of ``host.synth`` and the truth's summary. Every
 number is checked against the range the recorder and a thrown disc can have
 (the sampler's 10-400 Hz, |spin| <= 150 rad/s, ...) before anything is
 generated. Throws are numbered from 1, as ``host ingest`` numbers flights.
+Longer than the ~150-line guide for command modules: 22 options, each with
+its range check and help text.
 """
 
 from __future__ import annotations
@@ -75,6 +77,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "throw is 23 m/s)")
     p.add_argument("--hand", choices=("right", "left"), default="right",
                    help="the thrower's hand (left mirrors spin and roll)")
+    p.add_argument("--disc", default=None, metavar="NAME|FILE.json",
+                   help="the flights' disc: from the library (default ultrastar-potts-crowther, "
+                        "the wind-tunnel tables, as host simulate; ultrastar-hummel: Hummel's "
+                        "flight-estimated laws) or a disc file")
     p.add_argument("--writer", choices=("auto", "native", "python"), default="auto",
                    help="card writer: the native recorder (auto falls back to Python)")
     p.add_argument("--no-mag", action="store_true", help="record without the magnetometer")
@@ -94,6 +100,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from host.sim.discs import DEFAULT_DISC, DiscFileError, load_disc
     from host.synth import SensorModel, SynthConfig, synthesize_card
     from host.synth.output import WriterError
     from host.synth.sensor import mount_matrix
@@ -117,6 +124,11 @@ def run(args: argparse.Namespace) -> int:
         if bad or not kinds:
             return error(NAME, f"unknown throw kind(s) {', '.join(bad) or '(none)'}; "
                                f"choose from {', '.join(KINDS)}")
+    disc = DEFAULT_DISC if args.disc is None else args.disc
+    try:
+        load_disc(disc)
+    except DiscFileError as exc:
+        return error(NAME, str(exc), 1)
     sensor = SensorModel(mag_present=not args.no_mag, noise_scale=args.noise_scale,
                          mount_axes=mount, field_uT=args.field_ut,
                          field_inclination_deg=args.inclination)
@@ -126,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
                       jitter_ms=args.jitter_ms, rate_error=args.rate_error,
                       drop_per_min=args.drop_per_min, spin_range=args.spin_range,
                       speed_scale=args.speed_scale, hand=args.hand,
-                      power_cut=not args.no_power_cut, sensor=sensor)
+                      power_cut=not args.no_power_cut, sensor=sensor, disc=disc)
     try:
         result = synthesize_card(cfg, args.output, writer=args.writer)
     except WriterError as exc:
@@ -136,12 +148,13 @@ def run(args: argparse.Namespace) -> int:
     flights = result.truth["flights"]
     info = {"card": result.card, "truth": result.truth_path, "writer": result.writer}
     if args.json:
-        print(json.dumps({**info, "flights": len(flights),
+        print(json.dumps({**info, "disc": result.truth["disc"], "flights": len(flights),
                           "ticks": result.truth["session"]["ticks"],
                           "lost": len(result.truth["session"]["lost_seq"]),
                           "power_cut_at_us": result.power_cut_at_us}))
         return 0
-    print(f"wrote {info['card']} ({info['writer']} writer) and {info['truth']}")
+    print(f"wrote {info['card']} ({info['writer']} writer, disc {result.truth['disc']}) and "
+          f"{info['truth']}")
     print(f"{'#':>2} {'kind':<15} {'release':>9} {'dur':>6} {'spin':>10} {'wobble':>7} sat")
     print(f"{'':>2} {'':<15} {'s':>9} {'s':>6} {'rad/s':>10} {'rad/s':>7}")
     for f in flights:

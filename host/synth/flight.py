@@ -1,7 +1,8 @@
 """Free flights for synthetic sessions: the project's rigid-body simulator
-(``host.sim.simulate(..., model="rigid")``, Hummel's model with proper
-inertia and gyroscopic coupling), output on the fine grid the sensor model
-samples, turned into a ``Motion``.
+(``host.sim.simulate(..., model="rigid")``, proper inertia and gyroscopic
+coupling) with the simulator's default disc (the wind-tunnel tables,
+``ultrastar-potts-crowther``) or another, output on the fine grid the sensor
+model samples, turned into a ``Motion``.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from host.sim import simulate
-from host.sim.discs import resolve_disc
+from host.sim.discs import DEFAULT_DISC, DiscParams, resolve_disc
 from host.sim.types import Environment, Flight, ReleaseState
 from host.synth import quat
 from host.synth.motion import Motion
@@ -21,15 +22,15 @@ RTOL, ATOL = 1e-8, 1e-10
 
 
 def simulate_flight(release: ReleaseState, dt_s: float, t_max_s: float = 12.0,
-                    inertia_ratio: float | None = None) -> Flight:
+                    inertia_ratio: float | None = None,
+                    disc: DiscParams | str = DEFAULT_DISC) -> Flight:
     """The flight of ``release`` from release to the ground, output every ``dt_s``.
 
+    ``disc``: a disc-library name, a disc file or ``DiscParams``.
     ``inertia_ratio`` (I3/I1) replaces the disc's by changing I1 (a recorder box
-    or a different disc changes the ratio; the aerodynamics stay Hummel's).
+    or a different disc changes the ratio; the aerodynamics stay the disc's).
     """
-    # disc pinned to Hummel's (the rigid model's default before issue 14, which made
-    # the wind-tunnel disc the default): the synthetic sessions' flights stay as they were
-    disc = resolve_disc("ultrastar-hummel")
+    disc = resolve_disc(disc)
     if inertia_ratio is not None:
         if not 1.0 < inertia_ratio <= 3.0:
             raise ValueError(f"inertia ratio I3/I1 must be in (1, 3], got {inertia_ratio}")

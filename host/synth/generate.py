@@ -1,14 +1,15 @@
 """One call from a seed to a card and its truth file.
 
     cfg = SynthConfig(seed=3, n_throws=6, rate_hz=40)
-    result = synthesize(cfg)
-    write(result, "card.txt")          # also card.txt.truth.json
+    synthesize_card(cfg, "card.txt")   # streamed, any length; also card.truth.json
+    result = synthesize(cfg)           # or the whole session in memory (short ones)
+    write(result, "card.txt")          # the same two files
 
 The truth file (JSON, ``TRUTH_FORMAT``) holds per flight the release and
 catch times (seconds since power-up, as the card's ``t_us``), the sampler
 ticks they fall in, the spin at release, its mean and decay rate, the wobble
 amplitude and decay, the throw kind and the release state used; plus the
-sensor model, the biases drawn, the lost ticks and the power cut.
+disc, the sensor model, the biases drawn, the lost ticks and the power cut.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from host.atomic import atomic_file
+from host.sim.discs import DEFAULT_DISC, resolve_disc
 from host.synth import quat
 from host.synth.motion import Joiner, Motion
 from host.synth.output import (
@@ -71,7 +73,8 @@ class SynthConfig:
     power_up_s: float = 1.2                # recording starts this long after power-up
     dt_s: float = 1e-3                     # grid of the true motion
     sensor: SensorModel = field(default_factory=SensorModel)
-    inertia_ratio: float | None = None     # I3/I1 of the disc; None: Hummel's Ultra-Star (1.93)
+    inertia_ratio: float | None = None     # I3/I1 of the disc; None: the disc's (Ultra-Star 1.93)
+    disc: str = DEFAULT_DISC               # the flights' disc: a host/sim/discs name or a file
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,7 @@ def _stream(cfg: SynthConfig, sink: SampleSink) -> _Streamed:
                         hand=cfg.hand)
     with FlightStore() as store:
         times, stats = simulate_flights(plan, store, cfg.dt_s, cfg.sensor.gyro_clip_rad_s[1],
-                                        cfg.power_up_s, cfg.inertia_ratio)
+                                        cfg.power_up_s, cfg.inertia_ratio, cfg.disc)
         rng = np.random.default_rng(cfg.seed * 1000003 + 17)
         sched = make_schedule(cfg.power_up_s, times.t_end_s, cfg.rate_hz, rng,
                               jitter_ms=cfg.jitter_ms, rate_error=cfg.rate_error,
@@ -285,6 +288,7 @@ def make_truth(cfg: SynthConfig, plan: SessionPlan, flights: list[tuple[FlightTr
         "generator": cfg_d,
         "sensor": asdict(cfg.sensor),
         "gyro_limit_rad_s": cfg.sensor.gyro_limit_rad_s,
+        "disc": resolve_disc(cfg.disc).name,
         "biases": biases,
         "session": {
             "t_start_us": int(sched.t_us[0]),

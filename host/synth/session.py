@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from host.sim.discs import DEFAULT_DISC, DiscParams
 from host.sim.types import ReleaseState
 from host.synth import handling, quat
 from host.synth.flight import flight_to_motion, simulate_flight
@@ -260,7 +261,8 @@ def _flight_stats(fl, fm: Motion, gyro_limit_rad_s: float) -> dict:
 
 def simulate_flights(plan: SessionPlan, store: FlightStore, dt_s: float = 1e-3,
                      gyro_limit_rad_s: float = 40.03, t0_s: float = 0.0,
-                     inertia_ratio: float | None = None) -> tuple[SessionTimes, list[dict]]:
+                     inertia_ratio: float | None = None,
+                     disc: DiscParams | str = DEFAULT_DISC) -> tuple[SessionTimes, list[dict]]:
     """First pass: every throw's flight simulated (to ``store``) and its own truth;
     the session's end from the phase durations (each handling phase lasts exactly
     its planned duration; a flight until its catch)."""
@@ -268,7 +270,7 @@ def simulate_flights(plan: SessionPlan, store: FlightStore, dt_s: float = 1e-3,
     t = t0_s + plan.start_hold_s
     last_catch = None
     for th in plan.throws:
-        fl = simulate_flight(th.release, dt_s, inertia_ratio=inertia_ratio)
+        fl = simulate_flight(th.release, dt_s, inertia_ratio=inertia_ratio, disc=disc)
         fm = flight_to_motion(fl, _catch_time(fl, th.catch_height_m))
         v_catch = np.asarray(fl.vel_mps)[min(len(fm.t_s), len(fl.vel_mps)) - 1]
         store.put(fm.t_s, fm.quat_wxyz, fm.omega_body_rad_s, fm.acc_world_mps2,
@@ -345,11 +347,13 @@ def session_parts(plan: SessionPlan, store: FlightStore, stats: list[dict], dt_s
 
 
 def build_session(plan: SessionPlan, dt_s: float = 1e-3, gyro_limit_rad_s: float = 40.03,
-                  t0_s: float = 0.0, inertia_ratio: float | None = None) -> Session:
+                  t0_s: float = 0.0, inertia_ratio: float | None = None,
+                  disc: DiscParams | str = DEFAULT_DISC) -> Session:
     """The true motion of the whole session and the truth of every flight, in
     memory (short sessions; ``host.synth.generate`` streams long ones)."""
     with FlightStore() as store:
-        times, stats = simulate_flights(plan, store, dt_s, gyro_limit_rad_s, t0_s, inertia_ratio)
+        times, stats = simulate_flights(plan, store, dt_s, gyro_limit_rad_s, t0_s, inertia_ratio,
+                                        disc)
         items = list(session_parts(plan, store, stats, dt_s, t0_s))
     flights = tuple(x for x in items if isinstance(x, FlightTruth))
     motion = concat([x for x in items if isinstance(x, Motion)])

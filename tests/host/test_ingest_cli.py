@@ -94,7 +94,9 @@ def test_synthetic_card_json_and_files(synth_card, tmp_path, capsys):
                     "spin_sigma_rad_s", "accel_fit_rad_s", "gyro_phase_rad_s",
                     "mag_phase_rad_s", "gyro_z_rad_s"):
             assert key in f
-        assert f["saturated"] == t["saturated"]
+        # ingestion: gz clipped anywhere in the flight; the truth's `saturated`: in most of
+        # its samples. A spin decaying through the gyro's limit (a long flight) is both.
+        assert f["saturated"] == (t["gz_clip_fraction"] > 0)
         assert f["spin_rad_s"] == pytest.approx(t["spin_mean_rad_s"], rel=0.01)
         assert f["mag_phase_rad_s"] == pytest.approx(t["spin_mean_rad_s"], rel=0.005)
         assert abs(f["release_s"] - t["release_t_s"]) < 0.1
@@ -394,7 +396,11 @@ def test_figure_reads_without_the_docs(synth_card):
     the window explained, the file named, residuals under both fits, the nutation
     factor beside the gyro phase."""
     card, _ = synth_card
-    fig = _flight_figure(card)
+    # the first flight with a gyro x/y phase estimate (with the wind-tunnel disc some
+    # flights wobble below the estimator's 0.3 rad/s and rightly get none)
+    k = next(i for i, mf in enumerate(ingest(str(card), IngestOptions()).flights)
+             if mf.release.spin.estimates["gyro_phase"].valid)
+    fig = _flight_figure(card, flight=k)
     try:
         w, h = fig.get_size_inches()
         assert (w, h) == (7.2, 9.0) and fig.dpi == 200
@@ -405,7 +411,7 @@ def test_figure_reads_without_the_docs(synth_card):
         assert len(labelled) == 6 and all("t (s" in ax.get_xlabel() for ax in labelled)
         legend_texts = [t.get_text() for lg in fig.legends for t in lg.get_texts()]
         assert "release, catch" in legend_texts and "estimation window (fits)" in legend_texts
-        assert fig._suptitle.get_text().startswith(f"{card.name}: flight 1")
+        assert fig._suptitle.get_text().startswith(f"{card.name}: flight {k + 1}")
         assert "rpm" in fig._suptitle.get_text()
         ylabels = [ax.get_ylabel() for ax in axes]
         assert sum("resid" in y for y in ylabels) == 2

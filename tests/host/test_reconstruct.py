@@ -146,7 +146,10 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
     from host.cli import main
     out = tmp_path / "out"
     card = str(Path(__file__).parents[2] / "examples" / "card.txt")
-    assert main(["ingest", card, "--reconstruct", "--disc", DISC, "-o", str(out), "--json"]) == 0
+    # the disc the example's flights were made with (the wind-tunnel disc since issue 15)
+    truth = json.loads(Path(card).with_suffix(".truth.json").read_text())
+    disc = truth["disc"]
+    assert main(["ingest", card, "--reconstruct", "--disc", disc, "-o", str(out), "--json"]) == 0
     doc = json.loads((out / "flights.json").read_text())
     rows = doc["flights"]
     fitted = [r for r in rows if r["recon_status"] in ("ok", "poor")]
@@ -158,7 +161,11 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
         assert (out / f"flight_{r['index']:03d}_trajectory.png").stat().st_size > 1000
     skipped = [r for r in rows if r["recon_status"] == "skipped"]
     assert all(r["release_speed_m_s"] is None and r["recon_note"] for r in skipped)
-    assert any(r["recon_note"].startswith("inverted") for r in skipped)   # the hammer
+    # the hammer: not upright (with the wind-tunnel disc it flies near edge-on, 12-41 deg
+    # past vertical, too little normal force to call it inverted: "unknown")
+    i_hammer = next(f["index"] for f in truth["flights"] if f["kind"] == "hammer")
+    hammer = next(r for r in rows if r["index"] == i_hammer)
+    assert hammer in skipped and hammer["recon_note"].startswith(("inverted", "unknown"))
     sims = {d["index"]: d for d in doc["simulations"]}
     for r in fitted:
         d = sims[r["index"]]

@@ -51,7 +51,8 @@ def test_flights_ordered_and_physical(card):
     prev_end = 0.0
     for f in truth["flights"]:
         assert f["release_t_s"] > prev_end + 2.0          # held in between
-        assert 0.8 < f["duration_s"] < 4.0
+        # wind-tunnel disc: the long backhands fly 4-5 s before they are caught
+        assert 0.8 < f["duration_s"] < 6.0
         prev_end = f["catch_t_s"]
         # spin decays slowly, wobble decays (both positive rates, below 1/s for spin)
         assert 0.0 < f["spin_decay_per_s"] < 0.5
@@ -361,3 +362,26 @@ def test_gyro_clipping_below_full_scale_and_a_wider_inertia_ratio():
     f = res.truth["flights"][0]
     assert f["saturated"] and f["gz_clip_fraction"] > 0.5
     assert res.truth["generator"]["inertia_ratio"] == 2.02
+
+
+def test_flights_use_the_simulators_default_disc_and_disc_selects_another():
+    from host.sim.discs import DEFAULT_DISC
+    cfg = SynthConfig(seed=12, kinds=("backhand_long",), power_cut=False)
+    tunnel = synthesize(cfg)
+    hummel = synthesize(replace(cfg, disc="ultrastar-hummel"))
+    assert tunnel.truth["disc"] == DEFAULT_DISC == "ultrastar-potts-crowther"
+    assert tunnel.truth["generator"]["disc"] == DEFAULT_DISC
+    assert hummel.truth["disc"] == "ultrastar-hummel"
+    ft, fh = tunnel.truth["flights"][0], hummel.truth["flights"][0]
+    assert ft["release"] == fh["release"]            # the same throw, another disc
+    # the wind-tunnel tables carry a long backhand further and longer than Hummel's laws
+    assert ft["extra"]["distance_m"] > fh["extra"]["distance_m"] + 5.0
+    assert ft["duration_s"] > fh["duration_s"] + 0.5
+
+
+def test_cli_unknown_disc_is_bad_input(tmp_path, capsys):
+    rc = main(["synth", "-o", str(tmp_path / "x.txt"), "--disc", "no-such-disc"])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "no-such-disc.json" in err and "no such disc file" in err
+    assert not (tmp_path / "x.txt").exists()
