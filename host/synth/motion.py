@@ -63,21 +63,42 @@ def integrate_body_rates(q0: np.ndarray, t_s: np.ndarray, omega_body: np.ndarray
     return quat.normalize(out)
 
 
+class Joiner:
+    """``concat`` one part at a time: each part comes back without a first node
+    that repeats the previous part's last instant, its attitudes' signs continued
+    from the parts before (so the joined parts equal ``concat`` of them all, bit
+    for bit)."""
+
+    def __init__(self) -> None:
+        self._t_last = -np.inf
+        self._q_last: np.ndarray | None = None    # last node's attitude as its part gave it
+        self._flip_last = 1.0                     # and the sign applied to it
+
+    def add(self, p: Motion) -> Motion:
+        keep = p.t_s > self._t_last + 1e-12
+        q = np.array(p.quat_wxyz[keep], dtype=float)
+        if len(q):
+            prev = q[:1] if self._q_last is None else self._q_last[None, :]
+            chain = np.concatenate([prev, q])
+            dots = np.sum(chain[1:] * chain[:-1], axis=-1)
+            flips = self._flip_last * np.cumprod(np.where(dots < 0, -1.0, 1.0))
+            self._q_last = q[-1].copy()
+            self._flip_last = float(flips[-1])
+            q = q * flips[:, None]
+            self._t_last = float(p.t_s[keep][-1])
+        return Motion(p.t_s[keep], q.reshape(-1, 4), p.omega_body_rad_s[keep],
+                      p.acc_world_mps2[keep])
+
+
 def concat(parts: list[Motion]) -> Motion:
     """Join motions end to end; a part starting where the previous ended drops
     its first node."""
-    ts, qs, ws, accs = [], [], [], []
-    t_last = -np.inf
-    for p in parts:
-        keep = p.t_s > t_last + 1e-12
-        ts.append(p.t_s[keep])
-        qs.append(p.quat_wxyz[keep])
-        ws.append(p.omega_body_rad_s[keep])
-        accs.append(p.acc_world_mps2[keep])
-        if keep.any():
-            t_last = float(p.t_s[keep][-1])
-    return Motion(np.concatenate(ts), quat.continuous(np.concatenate(qs)),
-                  np.concatenate(ws), np.concatenate(accs))
+    j = Joiner()
+    joined = [j.add(p) for p in parts]
+    return Motion(np.concatenate([m.t_s for m in joined]),
+                  np.concatenate([m.quat_wxyz for m in joined]),
+                  np.concatenate([m.omega_body_rad_s for m in joined]),
+                  np.concatenate([m.acc_world_mps2 for m in joined]))
 
 
 @dataclass(frozen=True)
@@ -91,11 +112,39 @@ class Kinematics:
     acc_world_mps2: np.ndarray
 
 
-def at(m: Motion, t_s: np.ndarray) -> Kinematics:
+def node_derivative(y: np.ndarray, t_s: np.ndarray, uniform: bool) -> np.ndarray:
+    """d y / d t at the nodes along axis 0, the arithmetic of ``np.gradient(y, t_s,
+    axis=0)`` (second order inside, first order at the ends) with its choice of
+    formula given: ``uniform`` as np.gradient picks it for the whole grid that
+    ``t_s`` is a stretch of, so a stretch gives the whole grid's values inside."""
+    y = np.asarray(y, dtype=float)
+    out = np.empty_like(y)
+    dx = np.diff(t_s)
+    if uniform:
+        h = dx[0]
+        out[1:-1] = (y[2:] - y[:-2]) / (2.0 * h)
+        out[0] = (y[1] - y[0]) / h
+        out[-1] = (y[-1] - y[-2]) / h
+        return out
+    dx1 = dx[:-1]
+    dx2 = dx[1:]
+    shape = (-1,) + (1,) * (y.ndim - 1)
+    a = (-(dx2) / (dx1 * (dx1 + dx2))).reshape(shape)
+    b = ((dx2 - dx1) / (dx1 * dx2)).reshape(shape)
+    c = (dx1 / (dx2 * (dx1 + dx2))).reshape(shape)
+    out[1:-1] = a * y[:-2] + b * y[1:-1] + c * y[2:]
+    out[0] = (y[1] - y[0]) / dx[0]
+    out[-1] = (y[-1] - y[-2]) / dx[-1]
+    return out
+
+
+def at(m: Motion, t_s: np.ndarray, uniform: bool | None = None) -> Kinematics:
     """Evaluate ``m`` at times ``t_s`` (clamped to the grid's span).
 
     Attitude: the node before, turned by the mean body rate over the
     interval (exact for a constant rate); rates and accelerations: linear.
+    ``uniform``: when ``m`` is a stretch of a longer motion, whether that
+    motion's grid is uniform (``node_derivative``); None: ``m`` is the whole.
     """
     t = np.clip(np.asarray(t_s, dtype=float), m.t_s[0], m.t_s[-1])
     i = np.clip(np.searchsorted(m.t_s, t, side="right") - 1, 0, len(m.t_s) - 2)
@@ -107,7 +156,10 @@ def at(m: Motion, t_s: np.ndarray) -> Kinematics:
     # rotation from node i to node i+1, in body frame of node i
     rel = quat.to_rotvec(quat.multiply(quat.conjugate(m.quat_wxyz[i]), m.quat_wxyz[i + 1]))
     q = quat.normalize(quat.multiply(m.quat_wxyz[i], quat.from_rotvec(rel * u[:, None])))
-    alpha_nodes = np.gradient(m.omega_body_rad_s, m.t_s, axis=0)
+    if uniform is None:
+        alpha_nodes = np.gradient(m.omega_body_rad_s, m.t_s, axis=0)
+    else:
+        alpha_nodes = node_derivative(m.omega_body_rad_s, m.t_s, uniform)
     a0 = alpha_nodes[i]
     a1 = alpha_nodes[i + 1]
     alpha = a0 + (a1 - a0) * u[:, None]
