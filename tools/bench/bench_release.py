@@ -1,0 +1,216 @@
+#!/usr/bin/env python3
+"""Release time and wobble against the synthesiser's truth, per sample rate.
+
+Synthetic sessions (``host.synth``: the thrower's swing, whose force tapers to
+zero at the release, then the rigid simulator's flight) through the sensor
+model and the card writer, read back and split (``split_flights``, after the
+gyro bias, as ``host ingest`` does). Widened draws per card: the swing (the
+force taper) 0.6-1.6 x its kind's length, the sensor 0-30 mm off the axis and
+-10..+10 mm along it, the gyro clipped at full scale or at 0.95-0.999 of it at
+one or both signs.
+
+Printed per rate: the release error in samples (estimate - truth) as median
+|error|, 95th percentile and worst, with the worst cases' draws; with
+``--wobble`` also the wobble estimates (``estimate_wobble`` on the window
+``measure_flight`` uses) against the true motion.
+
+    python tools/bench/bench_release.py                # 5 rates x 10 cards x 4 throws
+    python tools/bench/bench_release.py --cards 3      # quicker
+    python tools/bench/bench_release.py --wobble       # and the wobble table
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+
+from host.card import read_card
+from host.flight.release import estimation_window, free_flight_core, gyro_bias, without_gyro_bias
+from host.flight.split import split_flights
+from host.flight.wobble import estimate_wobble
+from host.synth import SensorModel, SynthConfig
+from host.synth.generate import make_truth
+from host.synth.output import write_card
+from host.synth.sensor import make_schedule, measure
+from host.synth.session import build_session, plan_session
+
+KINDS = ("backhand_long", "forehand", "backhand_short", "slow", "hammer")
+RATES = (25.0, 40.0, 100.0, 200.0, 400.0)
+
+
+def _draw(seed: int) -> dict:
+    """One card's widened draw: swing scale, sensor offset, gyro clip."""
+    rng = np.random.default_rng(seed + 4242)
+    rr, ph = float(rng.uniform(0, 0.03)), float(rng.uniform(0, 2 * math.pi))
+    off = (rr * math.cos(ph), rr * math.sin(ph), float(rng.uniform(-0.01, 0.01)))
+    kind = str(rng.choice(["full", "below-both", "below-one-neg", "below-one-pos"]))
+    level = float(rng.uniform(0.95, 0.999)) * 2000.0
+    clip = {"full": None, "below-both": (-level, level), "below-one-neg": (-level, 2300.0),
+            "below-one-pos": (-2300.0, level)}[kind]
+    return dict(swing_scale=float(rng.uniform(0.6, 1.6)), offset_m=off, clip=clip,
+                clip_kind=kind)
+
+
+def _true_wxy(motion, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+    sel = (motion.t_s >= t0) & (motion.t_s <= t1)
+    w = motion.omega_body_rad_s[sel]
+    return motion.t_s[sel], np.hypot(w[:, 0], w[:, 1])
+
+
+def _card(job) -> list[dict]:
+    rate, seed, n_throws, do_wobble = job
+    d = _draw(seed)
+    sensor = replace(SensorModel(), offset_m=d["offset_m"], gyro_clip_dps=d["clip"])
+    kinds = tuple(KINDS[(seed + i) % len(KINDS)] for i in range(n_throws))
+    cfg = SynthConfig(seed=seed, kinds=kinds, rate_hz=rate)
+    cfg = replace(cfg, sensor=sensor.for_rate(rate))
+    plan = plan_session(cfg.seed, kinds=cfg.kinds)
+    plan = replace(plan, throws=tuple(replace(th, swing_s=th.swing_s * d["swing_scale"])
+                                      for th in plan.throws))
+    sess = build_session(plan, dt_s=cfg.dt_s, gyro_limit_rad_s=cfg.sensor.gyro_clip_rad_s[1],
+                         t0_s=cfg.power_up_s)
+    rng = np.random.default_rng(cfg.seed * 1000003 + 17)
+    sched = make_schedule(cfg.power_up_s, sess.t_end_s, rate, rng, jitter_ms=cfg.jitter_ms,
+                          drop_per_min=cfg.drop_per_min)
+    samples = measure(sess.motion, sched, cfg.sensor, rng)
+    truth = make_truth(cfg, sess, samples, None)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "card.txt")
+        write_card(path, samples, cfg.sensor, rate, writer="python")
+        card = read_card(path)
+    rec = card.sessions[0].to_recording()
+    b = gyro_bias(rec)
+    if b is not None:
+        rec = without_gyro_bias(rec, b)
+    t0 = time.process_time()
+    segs = split_flights(rec)
+    t_split = time.process_time() - t0
+    rows = []
+    for tf in truth["flights"]:
+        row = dict(rate=rate, seed=seed, kind=tf["kind"], found=False, t_split=t_split,
+                   **{k: d[k] for k in ("swing_scale", "clip_kind")},
+                   offset_mm=tuple(round(1000 * v, 1) for v in d["offset_m"]),
+                   saturated=tf["saturated"], wobble_true=tf["wobble_release_rad_s"])
+        best, best_ov = None, 0.0
+        for s in segs:
+            ov = min(s.catch_s, tf["catch_t_s"]) - max(s.release_s, tf["release_t_s"])
+            if ov > best_ov:
+                best, best_ov = s, ov
+        if best is not None:
+            row.update(found=True, release_err=(best.release_s - tf["release_t_s"]) * rate,
+                       refined=best.release_refined)
+            if do_wobble:
+                row.update(_wobble_row(rec, best, tf, sess.motion))
+        rows.append(row)
+    return rows
+
+
+def _wobble_row(rec, seg, tf, motion) -> dict:
+    """The wobble estimate on measure_flight's window against the true motion there."""
+    i, j = estimation_window(rec, seg.release_s, seg.catch_s)
+    i, j = free_flight_core(rec, i, j)
+    win = rec.slice(i, j)
+    t0 = time.process_time()
+    w = estimate_wobble(win, release_s=seg.release_s)
+    cpu = time.process_time() - t0
+    ts, true = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[0]) + 0.2)
+    tw, true_w = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[-1]))
+    # the true decay over the same window, fitted as the estimator's model is: the rms
+    # power P exp(-2 k t) + 0 (a log-linear fit of |wxy|^2)
+    ok = true_w > 1e-6
+    k_true = -0.5 * float(np.polyfit(tw[ok] - tw[0], np.log(true_w[ok] ** 2), 1)[0])
+    return dict(start=w.start_rad_s, start_sigma=w.start_sigma_rad_s,
+                start_true=float(np.sqrt(np.mean(true ** 2))),
+                release=w.release_rad_s, release_sigma=w.release_sigma_rad_s,
+                decay=w.decay_1_s, decay_sigma=w.decay_sigma_1_s, decay_true=k_true,
+                decay_true_file=tf["wobble_decay_per_s"], wobble_cpu=cpu)
+
+
+def _pct(x, q):
+    return float(np.percentile(x, q)) if len(x) else math.nan
+
+
+def _print_release(rows: list[dict]) -> None:
+    print("release error, samples (estimate - truth): median |e|, p95 |e|, worst |e|, "
+          "mean e; worst case's draw")
+    for rate in RATES:
+        rr = [r for r in rows if r["rate"] == rate and r["found"]]
+        n_all = len([r for r in rows if r["rate"] == rate])
+        if not rr:
+            continue
+        e = np.array([r["release_err"] for r in rr])
+        a = np.abs(e)
+        w = rr[int(np.argmax(a))]
+        print(f"  {rate:5.0f} Hz  {np.median(a):5.2f} {_pct(a, 95):5.2f} {a.max():6.2f} "
+              f"{e.mean():+6.2f}  found {len(rr)}/{n_all}  worst: {w['kind']} seed {w['seed']} "
+              f"swing x{w['swing_scale']:.2f} clip {w['clip_kind']} offset {w['offset_mm']} mm "
+              f"refined {w['refined']}")
+    allf = [r for r in rows if r["found"]]
+    a = np.abs([r["release_err"] for r in allf])
+    print(f"  all       {np.median(a):5.2f} {_pct(a, 95):5.2f} {a.max():6.2f}  "
+          f"({len(allf)} throws; target median <= 1, worst <= 2)")
+    big = [r for r in allf if abs(r["release_err"]) > 1.0]
+    if big:
+        print(f"  |e| > 1 sample: {len(big)} throws; by kind "
+              f"{sorted({k: sum(r['kind'] == k for r in big) for k in KINDS}.items())}; "
+              f"by clip {sorted({c: sum(r['clip_kind'] == c for r in big) for c in {r['clip_kind'] for r in big}}.items())}")
+
+
+def _print_wobble(rows: list[dict]) -> None:
+    print()
+    print("wobble (rad/s, 1/s) against the true motion; pull = |error| / sigma")
+    print("  rate  n  start: median %, p95 %, pull<=3 | decay vs true over the window: median "
+          "err, p95 |err|, pull<=3, high/low | release vs truth file: median %")
+    for rate in (*RATES, None):
+        rr = [r for r in rows if r["found"] and "start" in r and (rate is None or r["rate"] == rate)]
+        if not rr:
+            continue
+        es = np.array([abs(r["start"] / r["start_true"] - 1) * 100 for r in rr])
+        ps = np.array([abs(r["start"] - r["start_true"]) / r["start_sigma"] for r in rr])
+        dk = np.array([r["decay"] - r["decay_true"] for r in rr])
+        pk = np.abs(dk) / np.array([r["decay_sigma"] for r in rr])
+        er = np.array([abs(r["release"] / r["wobble_true"] - 1) * 100 for r in rr
+                       if r["wobble_true"] > 0.3])
+        lab = "all" if rate is None else f"{rate:.0f}"
+        print(f"  {lab:>5} {len(rr):3d}  {np.median(es):6.2f} {_pct(es, 95):6.2f} "
+              f"{100 * np.mean(ps <= 3):5.1f} % | {np.median(dk):+7.3f} {_pct(np.abs(dk), 95):6.3f} "
+              f"{100 * np.mean(pk <= 3):5.1f} % {int(np.sum(dk > 0))}/{int(np.sum(dk < 0))} | "
+              f"{np.median(er):6.1f}")
+    cpu = [r["wobble_cpu"] for r in rows if "wobble_cpu" in r]
+    if cpu:
+        print(f"  estimate_wobble CPU per flight: median {1000 * np.median(cpu):.2f} ms, "
+              f"max {1000 * max(cpu):.2f} ms")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cards", type=int, default=10, help="cards per rate")
+    ap.add_argument("--throws", type=int, default=4, help="throws per card")
+    ap.add_argument("--wobble", action="store_true", help="also the wobble table")
+    ap.add_argument("--rates", type=float, nargs="*", default=list(RATES))
+    args = ap.parse_args(argv)
+    jobs = [(float(rate), 3000 + 17 * k + int(rate), args.throws, args.wobble)
+            for rate in args.rates for k in range(args.cards)]
+    w0, c0 = time.perf_counter(), time.process_time()
+    rows = [r for job in jobs for r in _card(job)]
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    print(f"release benchmark: {len(jobs)} cards, {len(rows)} throws, {wall:.0f} s wall, "
+          f"{cpu:.0f} s CPU; split_flights CPU per card median "
+          f"{1000 * np.median([r['t_split'] for r in rows]):.1f} ms; load {os.getloadavg()[0]:.1f}")
+    _print_release(rows)
+    if args.wobble:
+        _print_wobble(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
