@@ -23,6 +23,7 @@ there (the hand turns the vector before |a| changes).
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,20 @@ _TOP_FRAC = 0.9
 #: the impulse's falling edge ends where |a| falls by less than this fraction of the
 #: edge's steepest step (free flight changes |a| slowly; 0.25-0.4 give the same result)
 _EDGE_FRAC = 1.0 / 3.0
+#: sampling intervals up to this (75 Hz and faster) resolve the impulse's taper over
+#: several samples: the release is then refined by walking back from free flight
+#: (``_release_walk``); slower rates see the taper in one or two samples, where the
+#: edge rule is as good
+_WALK_MAX_DT_S = 1.0 / 75.0
+#: the walk starts this long after the edge rule's release ...
+_WALK_SEARCH_S = 0.15
+#: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
+_WALK_FIT_S = 0.04
+_WALK_MIN_N = 8
+#: a sample leaves free flight when its deviation from the model exceeds this many times
+#: the median deviation of the walk's first _WALK_REF steps (deep in free flight)
+_WALK_K = 6.0
+_WALK_REF = 6
 
 
 @dataclass(frozen=True)
@@ -145,7 +160,7 @@ def split_flights(rec: Recording, *, threshold_rad_s: float | None = None,
     dt = float(np.median(np.diff(t))) if n > 1 else 0.0
     out: list[FlightSegment] = []
     for r0, r1 in merged:
-        seg = _segment(r0, r1, t, agz, sat, acc, amag, dt, acc_impulse_mps2, search_s)
+        seg = _segment(r0, r1, t, agz, gz, sat, acc, amag, dt, acc_impulse_mps2, search_s)
         if seg is None:
             continue
         start, stop, rel, cat, rel_ok, cat_ok = seg
@@ -169,9 +184,10 @@ def split_flights(rec: Recording, *, threshold_rad_s: float | None = None,
     return out
 
 
-def _segment(r0, r1, t, agz, sat, acc, amag, dt, impulse, search_s):
+def _segment(r0, r1, t, agz, gz_signed, sat, acc, amag, dt, impulse, search_s):
     """Refine a spin run [r0, r1) into (start, stop, release_s, catch_s, refined flags)."""
     n = t.size
+    gz = gz_signed
     length = r1 - r0
     mid = r0 + length // 2
     c0 = r0 + length // 4
@@ -266,6 +282,10 @@ def _segment(r0, r1, t, agz, sat, acc, amag, dt, impulse, search_s):
         # no throw impulse: the release is at the end of the spin-up
         start = s_up
         rel = 0.5 * (t[s_up - 1] + t[s_up]) if s_up > 0 else t[s_up]
+    if rel_ok and 0 < dt <= _WALK_MAX_DT_S:
+        walked = _release_walk(t, acc, gz, sat, start, min(stop, r1), dt, 0.1 * impulse)
+        if walked is not None:
+            start, rel = walked
     if stop <= start:
         return None
     return start, stop, rel, cat, rel_ok, cat_ok
@@ -332,3 +352,71 @@ def _steady(gz: np.ndarray, sign: int, tol: float) -> bool:
     coef = np.polyfit(x, y, 1)
     resid = y - np.polyval(coef, x)
     return float(np.sqrt(np.mean(resid * resid))) <= tol * float(np.mean(y))
+
+
+def _turn_rate(t, acc, gz, clip):
+    """The disc's rotation rate about its axis per sample: gz, and where gz is clipped
+    the turning rate of the accelerometer's x/y vector between samples (the in-flight
+    force is nearly fixed in the non-spinning frame, so in the disc frame it turns at
+    minus the spin; differences remove what is fixed in the disc frame, such as the
+    centripetal term of an off-axis sensor), at least the clip level with gz's sign."""
+    if not clip.any():
+        return gz
+    z = acc[:, 0] + 1j * acc[:, 1]
+    d = np.diff(z)
+    step = float(np.median(np.diff(t)))
+    w_hat = -float(np.angle(np.sum(d[1:] * np.conj(d[:-1])))) / step
+    sign = float(np.sign(np.median(gz)))
+    level = float(np.max(np.abs(gz)))
+    if not (np.sign(w_hat) == sign and abs(w_hat) >= level):
+        w_hat = sign * level
+    return np.where(clip, w_hat, gz)
+
+
+def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
+    """(start, release_s) by walking back from free flight to the first sample the hand
+    still moved, or None.
+
+    In free flight the accelerometer sees the air force, nearly fixed in the
+    non-spinning frame and slowly changing, plus terms fixed in the disc frame
+    (the centripetal term of an off-axis sensor): over a few tens of ms, in the
+    disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` for x/y (phi the
+    spin angle from gz) and a quadratic for z. Starting ``_WALK_SEARCH_S`` after
+    the edge rule's release ``i0``, the model is fitted to the next
+    ``_WALK_FIT_S`` of samples and the sample before them predicted; the walk
+    steps back one sample at a time until that prediction misses by more than
+    ``_WALK_K`` times the misses deep in flight (and ``floor``): that sample felt
+    the hand. The release is half-way between it and the first free-flight
+    sample. Whether the hand's force tapers to zero (a kink) or stops at once
+    (a step), the first sample it moved leaves the model.
+    """
+    na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
+    lo = max(i0 - 4, 2)
+    i_far = min(i0 + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
+    if i_far - lo <= _WALK_REF or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
+        return None
+    a = acc[lo - 2:i_far + na]
+    tt = t[lo - 2:i_far + na]
+    w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na])
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(tt))])
+    rot = np.exp(-1j * phi)
+    zxy = a[:, 0] + 1j * a[:, 1]
+    misses: list[float] = []
+    m = i_far - (lo - 2)            # local index of the first sample of the fit
+    while m - 2 > 1:
+        s = slice(m - 1, m + na)    # the sample to predict, then the fitted ones
+        x = tt[s] - tt[m]
+        r = rot[s]
+        xy = np.column_stack([np.ones_like(x), x, r, r * x, r * x * x])
+        zz = np.column_stack([np.ones_like(x), x, x * x])
+        cxy = np.linalg.lstsq(xy[1:], zxy[s][1:], rcond=None)[0]
+        cz = np.linalg.lstsq(zz[1:], a[s, 2][1:], rcond=None)[0]
+        miss = math.hypot(abs(complex(xy[0] @ cxy) - zxy[m - 1]),
+                          float(zz[0] @ cz) - a[m - 1, 2])
+        if len(misses) >= _WALK_REF and miss > max(_WALK_K * float(np.median(misses[-_WALK_REF:])),
+                                                   floor):
+            j = lo - 2 + m          # first free-flight sample
+            return j, 0.5 * (t[j - 1] + t[j])
+        misses.append(miss)
+        m -= 1
+    return None

@@ -34,6 +34,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 
 from host.card import read_card
+from host.flight.clip import with_plateau_clips
 from host.flight.release import estimation_window, free_flight_core, gyro_bias, without_gyro_bias
 from host.flight.split import split_flights
 from host.flight.wobble import estimate_wobble
@@ -66,8 +67,9 @@ def _true_wxy(motion, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
     return motion.t_s[sel], np.hypot(w[:, 0], w[:, 1])
 
 
-def _card(job) -> list[dict]:
-    rate, seed, n_throws, do_wobble = job
+def make_card(rate: float, seed: int, n_throws: int):
+    """(recording, truth dict, session, draw) of one synthetic card; the recording as
+    ingest has it (gyro bias off, plateau clips marked)."""
     d = _draw(seed)
     sensor = replace(SensorModel(), offset_m=d["offset_m"], gyro_clip_dps=d["clip"])
     kinds = tuple(KINDS[(seed + i) % len(KINDS)] for i in range(n_throws))
@@ -91,6 +93,12 @@ def _card(job) -> list[dict]:
     b = gyro_bias(rec)
     if b is not None:
         rec = without_gyro_bias(rec, b)
+    return with_plateau_clips(rec), truth, sess, d
+
+
+def _card(job) -> list[dict]:
+    rate, seed, n_throws, do_wobble = job
+    rec, truth, sess, d = make_card(rate, seed, n_throws)
     t0 = time.process_time()
     segs = split_flights(rec)
     t_split = time.process_time() - t0
@@ -122,7 +130,7 @@ def _wobble_row(rec, seg, tf, motion) -> dict:
     t0 = time.process_time()
     w = estimate_wobble(win, release_s=seg.release_s)
     cpu = time.process_time() - t0
-    ts, true = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[0]) + 0.2)
+    _, true = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[0]) + 0.2)
     tw, true_w = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[-1]))
     # the true decay over the same window, fitted as the estimator's model is: the rms
     # power P exp(-2 k t) + 0 (a log-linear fit of |wxy|^2)
@@ -160,9 +168,11 @@ def _print_release(rows: list[dict]) -> None:
           f"({len(allf)} throws; target median <= 1, worst <= 2)")
     big = [r for r in allf if abs(r["release_err"]) > 1.0]
     if big:
-        print(f"  |e| > 1 sample: {len(big)} throws; by kind "
-              f"{sorted({k: sum(r['kind'] == k for r in big) for k in KINDS}.items())}; "
-              f"by clip {sorted({c: sum(r['clip_kind'] == c for r in big) for c in {r['clip_kind'] for r in big}}.items())}")
+        by_kind = {k: sum(r["kind"] == k for r in big) for k in KINDS}
+        by_clip = {c: sum(r["clip_kind"] == c for r in big) for c in {r["clip_kind"] for r in big}}
+        by_rate = {f"{q:.0f}": sum(r["rate"] == q for r in big) for q in RATES}
+        print(f"  |e| > 1 sample: {len(big)} throws; by kind {by_kind}; by clip {by_clip}; "
+              f"by rate {by_rate}")
 
 
 def _print_wobble(rows: list[dict]) -> None:
@@ -171,7 +181,8 @@ def _print_wobble(rows: list[dict]) -> None:
     print("  rate  n  start: median %, p95 %, pull<=3 | decay vs true over the window: median "
           "err, p95 |err|, pull<=3, high/low | release vs truth file: median %")
     for rate in (*RATES, None):
-        rr = [r for r in rows if r["found"] and "start" in r and (rate is None or r["rate"] == rate)]
+        rr = [r for r in rows
+              if r["found"] and "start" in r and (rate is None or r["rate"] == rate)]
         if not rr:
             continue
         es = np.array([abs(r["start"] / r["start_true"] - 1) * 100 for r in rr])
@@ -182,7 +193,8 @@ def _print_wobble(rows: list[dict]) -> None:
                        if r["wobble_true"] > 0.3])
         lab = "all" if rate is None else f"{rate:.0f}"
         print(f"  {lab:>5} {len(rr):3d}  {np.median(es):6.2f} {_pct(es, 95):6.2f} "
-              f"{100 * np.mean(ps <= 3):5.1f} % | {np.median(dk):+7.3f} {_pct(np.abs(dk), 95):6.3f} "
+              f"{100 * np.mean(ps <= 3):5.1f} % | {np.median(dk):+7.3f} "
+              f"{_pct(np.abs(dk), 95):6.3f} "
               f"{100 * np.mean(pk <= 3):5.1f} % {int(np.sum(dk > 0))}/{int(np.sum(dk < 0))} | "
               f"{np.median(er):6.1f}")
     cpu = [r["wobble_cpu"] for r in rows if "wobble_cpu" in r]
