@@ -23,7 +23,6 @@ there (the hand turns the vector before |a| changes).
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,8 +55,8 @@ _WALK_SEARCH_S = 0.15
 _WALK_FIT_S = 0.04
 _WALK_MIN_N = 8
 #: a sample leaves free flight when its deviation from the model exceeds this many times
-#: the median deviation of the walk's first _WALK_REF steps (deep in free flight)
-_WALK_K = 6.0
+#: the median deviation of the walk's steps so far (at least _WALK_REF of them)
+_WALK_K = 8.0
 _WALK_REF = 6
 
 
@@ -383,12 +382,13 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` for x/y (phi the
     spin angle from gz) and a quadratic for z. Starting ``_WALK_SEARCH_S`` after
     the edge rule's release ``i0``, the model is fitted to the next
-    ``_WALK_FIT_S`` of samples and the sample before them predicted; the walk
-    steps back one sample at a time until that prediction misses by more than
-    ``_WALK_K`` times the misses deep in flight (and ``floor``): that sample felt
-    the hand. The release is half-way between it and the first free-flight
-    sample. Whether the hand's force tapers to zero (a kink) or stops at once
-    (a step), the first sample it moved leaves the model.
+    ``_WALK_FIT_S`` of samples and the two samples before them predicted; the
+    walk steps back one sample at a time until both predictions miss by more
+    than ``_WALK_K`` times the median miss of the walk so far (and ``floor``):
+    the sample just before the fit felt the hand. The release is half-way
+    between it and the first free-flight sample. Whether the hand's force
+    tapers to zero (a kink) or stops at once (a step), the first sample it
+    moved leaves the model.
     """
     na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
     lo = max(i0 - 4, 2)
@@ -404,19 +404,19 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     misses: list[float] = []
     m = i_far - (lo - 2)            # local index of the first sample of the fit
     while m - 2 > 1:
-        s = slice(m - 1, m + na)    # the sample to predict, then the fitted ones
+        s = slice(m - 2, m + na)    # the two samples to predict, then the fitted ones
         x = tt[s] - tt[m]
         r = rot[s]
         xy = np.column_stack([np.ones_like(x), x, r, r * x, r * x * x])
         zz = np.column_stack([np.ones_like(x), x, x * x])
-        cxy = np.linalg.lstsq(xy[1:], zxy[s][1:], rcond=None)[0]
-        cz = np.linalg.lstsq(zz[1:], a[s, 2][1:], rcond=None)[0]
-        miss = math.hypot(abs(complex(xy[0] @ cxy) - zxy[m - 1]),
-                          float(zz[0] @ cz) - a[m - 1, 2])
-        if len(misses) >= _WALK_REF and miss > max(_WALK_K * float(np.median(misses[-_WALK_REF:])),
-                                                   floor):
-            j = lo - 2 + m          # first free-flight sample
-            return j, 0.5 * (t[j - 1] + t[j])
-        misses.append(miss)
+        cxy = np.linalg.lstsq(xy[2:], zxy[s][2:], rcond=None)[0]
+        cz = np.linalg.lstsq(zz[2:], a[s, 2][2:], rcond=None)[0]
+        miss = np.hypot(np.abs(xy[:2] @ cxy - zxy[s][:2]), zz[:2] @ cz - a[s, 2][:2])
+        if len(misses) >= _WALK_REF:
+            thr = max(_WALK_K * float(np.median(misses)), floor)
+            if miss[1] > thr and miss[0] > thr:
+                j = lo - 2 + m      # first free-flight sample
+                return j, 0.5 * (t[j - 1] + t[j])
+        misses.append(float(miss[1]))
         m -= 1
     return None
