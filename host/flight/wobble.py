@@ -1,13 +1,19 @@
 """Wobble of a disc in flight: the size of |wxy| and how fast it decays.
 
 |wxy| = hypot(wx, wy) is the angular velocity across the disc axis (body
-frame). For a free disc it is constant; aerodynamic damping makes it decay,
-faster for long, fast-spinning throws (the seed's observation). The model is
+frame). For a free symmetric disc it is constant; aerodynamic damping makes it
+decay, and the aerodynamic moments force a precession. The free nutation and
+the forced precession are two lines that turn at different rates in the body
+frame, so |wxy| beats between the difference and the sum of their sizes while
+their powers add. The model is therefore fitted to the power:
 
-    |wxy|(t) = A exp(-k (t - t0)) + c
+    |wxy|^2(t) = P exp(-2 k (t - t0)) + Q
 
-fitted by least squares (``c`` is the floor of noise and forced precession),
-with t0 the window's first sample, so ``A + c`` is the wobble at release.
+by least squares (variable projection: P and Q are linear for a given k, k by
+a bounded one-dimensional search), with t0 the window's first sample; Q (the
+precession or noise floor) is kept only when it is significant (> 3 sigma).
+``A = sqrt(P)`` and ``c = sqrt(Q)``; ``sqrt(P exp(2 k L) + Q)`` is the rms
+wobble L seconds before the window (at the release).
 """
 
 from __future__ import annotations
@@ -16,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from host.recording import Recording
 
@@ -27,11 +32,13 @@ class WobbleEstimate:
 
     mean_rad_s: float            # mean |wxy| over the window
     max_rad_s: float             # largest |wxy| (unclipped samples)
-    release_rad_s: float         # rms |wxy| at the release (window start without release_s)
+    release_rad_s: float         # rms |wxy| at the release (window start without release_s),
+                                 # extrapolated with the window's exponential
     release_sigma_rad_s: float
-    decay_1_s: float             # k: exponential decay rate, 1/s (negative = growing)
+    decay_1_s: float             # k of |wxy|^2 ~ exp(-2 k t) without a floor, 1/s (negative:
+                                 # growing); the extrapolation's own k can differ (floor)
     decay_sigma_1_s: float
-    floor_rad_s: float           # c
+    floor_rad_s: float           # c = sqrt(Q), 0 when not significant
     fit_ok: bool
     reason: str = ""
     t0_s: float = float("nan")
@@ -39,12 +46,17 @@ class WobbleEstimate:
     start_rad_s: float = float("nan")       # rms |wxy| over the window's first START_S
     start_sigma_rad_s: float = float("nan")
 
+    extrap_decay_1_s: float = float("nan")  # k of the model used for release_rad_s
+
     def model(self, t_s: np.ndarray) -> np.ndarray:
-        """The fitted curve at times t_s (NaN everywhere when the fit failed)."""
+        """The fitted rms |wxy| at times t_s: sqrt(A^2 exp(-2 k (t - t0)) + c^2), the model
+        that gives release_rad_s (NaN everywhere when the fit failed)."""
         t = np.asarray(t_s, dtype=float)
         if not self.fit_ok:
             return np.full(t.shape, np.nan)
-        return self.amplitude_rad_s * np.exp(-self.decay_1_s * (t - self.t0_s)) + self.floor_rad_s
+        power = (self.amplitude_rad_s ** 2 * np.exp(-2.0 * self.extrap_decay_1_s * (t - self.t0_s))
+                 + self.floor_rad_s ** 2)
+        return np.sqrt(power)
 
 
 #: the stretch at the window's start whose rms |wxy| is the model-free wobble at the
@@ -73,17 +85,18 @@ def _start_rms(tau: np.ndarray, wxy: np.ndarray) -> tuple[float, float]:
 
 def estimate_wobble(rec: Recording, min_samples: int = 10,
                     release_s: float | None = None) -> WobbleEstimate:
-    """Amplitude and exponential decay rate of |wxy| over one flight window.
+    """Amplitude and exponential decay rate of the wobble power over one flight window.
 
-    ``release_rad_s`` is the fitted curve at ``release_s`` when given (the
+    ``release_rad_s`` is the fitted rms wobble at ``release_s`` when given (the
     window starts after the release: the fit is extrapolated back with its
-    decay, and the sigma propagated from the fit's covariance), else at the
-    window's first sample.
+    decay, the sigma propagated from the fit's covariance), else at the
+    window's first sample. The extrapolation assumes the window's exponential
+    holds back to the release, which the window cannot check.
     """
     nan = float("nan")
     t = np.asarray(rec.t_s, dtype=float)
     wxy = np.hypot(rec.gyro_rad_s[:, 0], rec.gyro_rad_s[:, 1])
-    ok = ~(rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]) & np.isfinite(wxy)
+    ok = ~(rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]) & np.isfinite(wxy) & np.isfinite(t)
     if np.count_nonzero(ok) == 0:
         return WobbleEstimate(nan, nan, nan, nan, nan, nan, nan, False, "no usable gyro x/y")
     t, wxy = t[ok], wxy[ok]
@@ -95,99 +108,118 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     tau = t - t0
     span = float(tau[-1])
     start, start_sigma = _start_rms(tau, wxy)
-    two = _fit(tau, wxy, span, peak, with_floor=False)
-    three = _fit(tau, wxy, span, peak, with_floor=True)
+    pw = wxy * wxy
+    # the fastest decay the samples resolve: at most 1/e in power per sampling interval
+    k_max = min(50.0, 0.5 / float(np.median(np.diff(tau))))
+    two = _power_fit(tau, pw, span, k_max, with_floor=False)
+    three = _power_fit(tau, pw, span, k_max, with_floor=True)
+    # the floor only when it is significant and leaves a measurable decay above it
     use = two
     if three is not None and (two is None or (three["p"][2] > 3.0 * three["s"][2]
                                               and three["s"][1] < abs(three["p"][1]))):
         use = three
     if use is None:
         return WobbleEstimate(mean, peak, nan, nan, nan, nan, nan, False, "decay fit failed")
-    a, k, c = use["p"]
-    sk = use["s"][1]
+    p_amp, k, q = use["p"]
+    # the reported decay is the power's without a floor (one definition for every flight,
+    # whichever model the extrapolation uses)
+    k_dec, sk = (two["p"][1], two["s"][1]) if two is not None else (k, use["s"][1])
     reason = ""
-    if sk > abs(k) and k * span < 0.05:
+    if sk > abs(k_dec) and k_dec * span < 0.05:
         reason = "no measurable decay in this window"
     lever = 0.0 if release_s is None or not np.isfinite(release_s) else t0 - float(release_s)
-    rel, rel_sigma = _rms_at(tau, wxy, span, max(lever, 0.0))
-    if not np.isfinite(rel):
-        grow = math.exp(k * max(lever, 0.0))
-        jac = np.array([grow, a * max(lever, 0.0) * grow, 1.0])
-        rel, rel_sigma = a * grow + c, math.sqrt(max(float(jac @ use["cov"] @ jac), 0.0))
+    lever = max(lever, 0.0)
+    grow = math.exp(2.0 * k * lever)
+    power = p_amp * grow + q
+    jac = np.array([grow, 2.0 * p_amp * lever * grow, 1.0])
+    s_pow = math.sqrt(max(float(jac @ use["cov"] @ jac), 0.0))
+    rel = math.sqrt(power) if power > 0 else nan
+    rel_sigma = s_pow / (2.0 * rel) if power > 0 else nan
     return WobbleEstimate(
-        mean_rad_s=mean, max_rad_s=peak, release_rad_s=rel,
-        release_sigma_rad_s=rel_sigma,
-        decay_1_s=k, decay_sigma_1_s=sk, floor_rad_s=c, fit_ok=True, reason=reason,
-        t0_s=t0, amplitude_rad_s=a, start_rad_s=start, start_sigma_rad_s=start_sigma,
+        mean_rad_s=mean, max_rad_s=peak, release_rad_s=rel, release_sigma_rad_s=rel_sigma,
+        decay_1_s=k_dec, decay_sigma_1_s=sk, floor_rad_s=math.sqrt(q), fit_ok=True, reason=reason,
+        t0_s=t0, amplitude_rad_s=math.sqrt(p_amp), start_rad_s=start,
+        start_sigma_rad_s=start_sigma, extrap_decay_1_s=k,
     )
 
 
-def _rms_at(tau: np.ndarray, wxy: np.ndarray, span: float, lever: float) -> tuple[float, float]:
-    """The rms wobble at ``lever`` seconds before the window: sqrt of a fit of |wxy|^2.
-
-    A free-nutation line and a forced-precession line beat in |wxy| (it swings
-    between the difference and the sum of their sizes at about the spin rate);
-    their powers add, so |wxy|^2 = P exp(-2 k t) + Q averages the beat out and
-    sqrt(P + Q) at the release is the wobble's rms size there. Sigma by the
-    delta method from the fit's covariance. (NaN, NaN) if the fit fails.
-    """
-    pw = wxy * wxy
-    fits = [f for f in (_fit(tau, pw, span, float(np.max(pw)), with_floor=False),
-                        _fit(tau, pw, span, float(np.max(pw)), with_floor=True)) if f is not None]
-    if not fits:
-        return float("nan"), float("nan")
-    # the floor only when it is significant (as for the |wxy| fit)
-    use = fits[0]
-    if len(fits) == 2 and fits[1]["p"][2] > 3.0 * fits[1]["s"][2]:
-        use = fits[1]
-    a, k, c = use["p"]
-    grow = math.exp(k * lever)
-    power = a * grow + c
-    if not power > 0:
-        return float("nan"), float("nan")
-    jac = np.array([grow, a * lever * grow, 1.0])
-    s_pow = math.sqrt(max(float(jac @ use["cov"] @ jac), 0.0))
-    rms = math.sqrt(power)
-    return rms, s_pow / (2.0 * rms)
+def _profile(tau: np.ndarray, y: np.ndarray, k: np.ndarray, with_floor: bool):
+    """For each decay rate in ``k``: the least-squares P (and Q) of y = P e^{-2 k tau} (+ Q)
+    and the residual sum of squares. Arrays over k."""
+    e = np.exp(-2.0 * np.outer(k, tau))             # (K, n)
+    see = np.einsum("ij,ij->i", e, e)
+    sey = e @ y
+    syy = float(y @ y)
+    if not with_floor:
+        p = sey / see
+        return p, np.zeros_like(p), syy - p * sey
+    n = float(tau.size)
+    se = e.sum(axis=1)
+    sy = float(y.sum())
+    det = see * n - se * se
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = (sey * n - se * sy) / det
+        q = (see * sy - se * sey) / det
+    sse = syy - p * sey - q * sy
+    return p, q, np.where(np.isfinite(sse), sse, np.inf)
 
 
-def _fit(tau: np.ndarray, wxy: np.ndarray, span: float, peak: float,
-         with_floor: bool) -> dict | None:
-    """Least-squares fit of A exp(-k tau) (+ c); parameters and 1-sigma errors."""
-    c0 = float(np.percentile(wxy, 5)) * 0.5 if with_floor else 0.0
-    y = np.clip(wxy - c0, 1e-6, None)
-    slope, icpt = np.polyfit(tau, np.log(y), 1)
-    lo = np.array([0.0, -5.0 / span, 0.0])
-    hi = np.array([10.0 * peak + 1e-6, 50.0, max(peak, 1e-6)])
-    x0 = np.clip(np.array([math.exp(icpt), -slope, c0]), lo + 1e-9, hi - 1e-9)
-
-    def resid(p):
-        c = p[2] if with_floor else 0.0
-        return p[0] * np.exp(-p[1] * tau) + c - wxy
-
-    n_par = 3 if with_floor else 2
-    try:
-        if with_floor:
-            sol = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac")
-        else:
-            sol = least_squares(lambda q: resid(np.array([q[0], q[1], 0.0])), x0[:2],
-                                bounds=(lo[:2], hi[:2]), x_scale="jac")
-        jac = sol.jac
-    except (ValueError, np.linalg.LinAlgError):
+def _power_fit(tau: np.ndarray, y: np.ndarray, span: float, k_max: float,
+               with_floor: bool) -> dict | None:
+    """Least-squares fit of y = P exp(-2 k tau) (+ Q), k in [-5/span, k_max] 1/s: a grid
+    over k, then golden-section refinement of the best cell. Parameters (P, k, Q),
+    their 1-sigma errors (inflated for the residuals' lag-1 correlation) and the
+    covariance; None when no fit with P > 0 (and Q >= 0) exists."""
+    lo, hi = -5.0 / span, k_max
+    grid = np.concatenate([np.linspace(lo, 0.0, 6, endpoint=False),
+                           np.geomspace(1e-3, hi, 40)])
+    p, q, sse = _profile(tau, y, grid, with_floor)
+    good = (p > 0) & (q >= 0)
+    if not good.any():
         return None
-    r = sol.fun
-    s2 = float(np.dot(r, r)) / max(tau.size - n_par, 1)
+    sse = np.where(good, sse, np.inf)
+    i = int(np.argmin(sse))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+
+    def f(kk: float) -> float:
+        pp, qq, ss = _profile(tau, y, np.array([kk]), with_floor)
+        return float(ss[0]) if pp[0] > 0 and qq[0] >= 0 else math.inf
+
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(40):
+        if b - a < 1e-7 * max(1.0, abs(a)):
+            break
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    k = 0.5 * (a + b)
+    if not f(k) <= float(sse[i]):
+        k = float(grid[i])
+    pk, qk, _ = _profile(tau, y, np.array([k]), with_floor)
+    pv, qv = float(pk[0]), float(qk[0])
+    if not (pv > 0 and qv >= 0):
+        return None
+    e = np.exp(-2.0 * k * tau)
+    r = pv * e + qv - y
+    cols = [e, -2.0 * tau * pv * e] + ([np.ones_like(tau)] if with_floor else [])
+    jac = np.column_stack(cols)
+    n_par = jac.shape[1]
+    s2 = float(r @ r) / max(tau.size - n_par, 1)
     cov = np.linalg.pinv(jac.T @ jac) * s2
     rr = r - np.mean(r)
-    den = float(np.dot(rr, rr))
-    rho = float(np.dot(rr[:-1], rr[1:]) / den) if den > 0 else 0.0
+    den = float(rr @ rr)
+    rho = float(rr[:-1] @ rr[1:] / den) if den > 0 else 0.0
     rho = min(max(rho, 0.0), 0.95)
-    infl = math.sqrt((1 + rho) / (1 - rho))
-    sig = [math.sqrt(max(v, 0.0)) * infl for v in np.diag(cov)]
-    p = [float(v) for v in sol.x]
+    infl2 = (1 + rho) / (1 - rho)
     if not with_floor:
-        p.append(0.0)
-        sig.append(0.0)
         cov = np.pad(cov, ((0, 1), (0, 1)))
-    s_rel = math.sqrt(max(cov[0, 0] + cov[2, 2] + 2 * cov[0, 2], 0.0)) * infl
-    return dict(p=p, s=sig, s_release=s_rel, cov=cov * infl**2)
+    cov = cov * infl2
+    sig = [math.sqrt(max(float(v), 0.0)) for v in np.diag(cov)]
+    return dict(p=[pv, k, qv], s=sig, cov=cov)

@@ -42,17 +42,21 @@ def test_faster_damping_gives_a_larger_rate():
 
 
 def test_floor_is_fitted_when_wobble_decays_onto_a_constant():
-    # |wxy| = 2 exp(-2 t) + 0.5 built directly (a forced precession floor)
+    # a free nutation 2 exp(-2 t) (turning at +40 rad/s in the body frame) and a constant
+    # forced precession 0.5 (turning at -50 rad/s): two lines, so |wxy| beats and the
+    # powers add, |wxy|^2 = 4 exp(-4 t) + 0.25 on average
     t = np.linspace(0, 3, 121)
-    g = np.zeros((t.size, 3))
-    amp = 2.0 * np.exp(-2.0 * t) + 0.5
-    g[:, 0] = amp * np.cos(40 * t)
-    g[:, 1] = amp * np.sin(40 * t)
-    rec = _rec(t, g)
-    w = estimate_wobble(rec)
-    assert w.floor_rad_s == pytest.approx(0.5, abs=0.02)
-    assert w.decay_1_s == pytest.approx(2.0, rel=0.03)
-    assert w.release_rad_s == pytest.approx(2.5, rel=0.01)
+    z = 2.0 * np.exp(-2.0 * t) * np.exp(1j * 40 * t) + 0.5 * np.exp(-1j * 50 * t + 0.3j)
+    g = np.column_stack([z.real, z.imag, np.full(t.size, -50.0)])
+    w = estimate_wobble(_rec(t, g))
+    assert w.floor_rad_s == pytest.approx(0.5, abs=0.05)
+    # the beat (cross term 2 exp(-2 t) cos(90 t)) is correlated noise on the power:
+    # within its sigma, which the lag-1 inflation keeps honest
+    assert w.extrap_decay_1_s == pytest.approx(2.0, rel=0.15)
+    # the reported decay is the power's without a floor: slower than the nutation's
+    assert 0.3 < w.decay_1_s < 1.8
+    assert w.release_rad_s == pytest.approx(np.sqrt(4.25), rel=0.06)
+    assert abs(w.release_rad_s - np.sqrt(4.25)) < 3 * w.release_sigma_rad_s
 
 
 def test_too_few_samples_and_all_clipped():

@@ -38,6 +38,7 @@ from host.flight.clip import with_plateau_clips
 from host.flight.release import estimation_window, free_flight_core, gyro_bias, without_gyro_bias
 from host.flight.split import split_flights
 from host.flight.wobble import estimate_wobble
+from host.recording import Recording
 from host.synth import SensorModel, SynthConfig
 from host.synth.generate import make_truth
 from host.synth.output import write_card
@@ -96,6 +97,17 @@ def make_card(rate: float, seed: int, n_throws: int):
     return with_plateau_clips(rec), truth, sess, d
 
 
+def _true_estimate(motion, t0: float, t1: float):
+    sel = (motion.t_s >= t0) & (motion.t_s <= t1)
+    n = int(np.count_nonzero(sel))
+    no = np.zeros((n, 3), dtype=bool)
+    rec = Recording(source="truth", session=1, t_s=motion.t_s[sel], seq=np.arange(n),
+                    acc_mps2=np.zeros((n, 3)), gyro_rad_s=motion.omega_body_rad_s[sel],
+                    mag_T=None, acc_clip=no, gyro_clip=no, nominal_rate_hz=1000.0,
+                    gyro_limit_rad_s=None)
+    return estimate_wobble(rec)
+
+
 def _card(job) -> list[dict]:
     rate, seed, n_throws, do_wobble = job
     rec, truth, sess, d = make_card(rate, seed, n_throws)
@@ -131,11 +143,9 @@ def _wobble_row(rec, seg, tf, motion) -> dict:
     w = estimate_wobble(win, release_s=seg.release_s)
     cpu = time.process_time() - t0
     _, true = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[0]) + 0.2)
-    tw, true_w = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[-1]))
-    # the true decay over the same window, fitted as the estimator's model is: the rms
-    # power P exp(-2 k t) + 0 (a log-linear fit of |wxy|^2)
-    ok = true_w > 1e-6
-    k_true = -0.5 * float(np.polyfit(tw[ok] - tw[0], np.log(true_w[ok] ** 2), 1)[0])
+    # the true decay over the same window: the same model fitted to the true body rates
+    # (1 ms grid, no noise, no bias, no clipping)
+    k_true = _true_estimate(motion, float(win.t_s[0]), float(win.t_s[-1])).decay_1_s
     return dict(start=w.start_rad_s, start_sigma=w.start_sigma_rad_s,
                 start_true=float(np.sqrt(np.mean(true ** 2))),
                 release=w.release_rad_s, release_sigma=w.release_sigma_rad_s,
