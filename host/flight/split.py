@@ -22,10 +22,12 @@ there (the hand turns the vector before |a| changes).
 
 from __future__ import annotations
 
+import bisect
 import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, rank_filter
 
 from host.recording import Recording
 
@@ -226,8 +228,7 @@ def _segment(r0, r1, t, agz, gz_signed, sat, acc, amag, dt, impulse, search_s):
         kw = max(round(0.25 / dt), 3) if dt > 0 else 3
         lo_c = max(mid - kw, 0)
         if hi_end - lo_c > kw:
-            ref = np.median(np.lib.stride_tricks.sliding_window_view(
-                amag[lo_c:hi_end - 1], kw), axis=1)     # level before sample lo_c + kw + i
+            ref = _sliding_median(amag[lo_c:hi_end - 1], kw)   # level before lo_c + kw + i
             dev = np.abs(amag[lo_c + kw:hi_end] - ref)
             thr_dev = max(impulse, 6.0 * 1.4826 * mad)
             first = np.flatnonzero(dev > thr_dev)
@@ -260,8 +261,9 @@ def _segment(r0, r1, t, agz, gz_signed, sat, acc, amag, dt, impulse, search_s):
     lo = max(mid - k, r0)
     hi = min(n, r1 + 1)
     if hi - lo > k:
-        win = np.lib.stride_tricks.sliding_window_view(agz[lo:hi - 1], k)
-        recent = win.max(axis=1)                   # max of agz[j-k:j] for j = lo+k ...
+        seg_gz = agz[lo:hi - 1]
+        recent = maximum_filter1d(seg_gz, k, mode="nearest")[k // 2:k // 2 + seg_gz.size - k + 1]
+        # recent[i]: max of agz[j-k:j] for j = lo+k+i
         cur = agz[lo + k:hi]
         drop = np.flatnonzero(cur < _DROP_FRAC * recent)
         if drop.size:
@@ -288,6 +290,18 @@ def _segment(r0, r1, t, agz, gz_signed, sat, acc, amag, dt, impulse, search_s):
     if stop <= start:
         return None
     return start, stop, rel, cat, rel_ok, cat_ok
+
+
+def _sliding_median(x: np.ndarray, k: int) -> np.ndarray:
+    """Median of every window x[i:i+k] (i = 0 .. len - k), as np.median of a sliding
+    window view gives it (the mean of the two middle values for even k), by two rank
+    filters; with non-finite values np.median itself."""
+    if not np.all(np.isfinite(x)):
+        return np.median(np.lib.stride_tricks.sliding_window_view(x, k), axis=1)
+    h, m = k // 2, x.size - k + 1
+    lo = rank_filter(x, (k - 1) // 2, size=k, mode="nearest")[h:h + m]
+    hi = rank_filter(x, k // 2, size=k, mode="nearest")[h:h + m]
+    return 0.5 * (lo + hi)
 
 
 def _release_edge(amag, t, i, lim, quiet):
@@ -399,24 +413,53 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     tt = t[lo - 2:i_far + na]
     w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na])
     phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(tt))])
-    rot = np.exp(-1j * phi)
-    zxy = a[:, 0] + 1j * a[:, 1]
-    misses: list[float] = []
-    m = i_far - (lo - 2)            # local index of the first sample of the fit
-    while m - 2 > 1:
-        s = slice(m - 2, m + na)    # the two samples to predict, then the fitted ones
-        x = tt[s] - tt[m]
-        r = rot[s]
-        xy = np.column_stack([np.ones_like(x), x, r, r * x, r * x * x])
-        zz = np.column_stack([np.ones_like(x), x, x * x])
-        cxy = np.linalg.lstsq(xy[2:], zxy[s][2:], rcond=None)[0]
-        cz = np.linalg.lstsq(zz[2:], a[s, 2][2:], rcond=None)[0]
-        miss = np.hypot(np.abs(xy[:2] @ cxy - zxy[s][:2]), zz[:2] @ cz - a[s, 2][:2])
-        if len(misses) >= _WALK_REF:
-            thr = max(_WALK_K * float(np.median(misses)), floor)
-            if miss[1] > thr and miss[0] > thr:
+    misses = _walk_misses(tt - tt[(tt.size - 1) // 2], a, np.exp(-1j * phi), na)
+    # misses[m] for the fit starting at local sample m (m >= 4): predictions of m - 1, m - 2
+    done: list[float] = []          # the walk's misses so far, sorted
+    for m in range(i_far - (lo - 2), 3, -1):
+        d1, d2 = float(misses[m, 0]), float(misses[m, 1])
+        q = len(done)
+        if q >= _WALK_REF:
+            med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
+            thr = max(_WALK_K * med, floor)
+            if d1 > thr and d2 > thr:
                 j = lo - 2 + m      # first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
-        misses.append(float(miss[1]))
-        m -= 1
+        bisect.insort(done, d1)
     return None
+
+
+def _walk_misses(x, a, rot, na):
+    """For every fit start m (4 <= m <= len - na): the free-flight model of
+    ``_release_walk`` fitted to samples [m, m + na) and its misses at m - 1 and m - 2,
+    as an (len, 2) array (rows below 4 unused). All windows at once: the normal
+    equations are sliding sums of the samples' outer products, solved in one batch
+    (with a relative ridge of 1e-12 against the near-collinear columns of a slowly
+    turning disc)."""
+    n = x.size
+    zxy = a[:, 0] + 1j * a[:, 1]
+    ac = np.column_stack([np.ones(n), x, rot, rot * x, rot * x * x])      # (n, 5) complex
+    ar = np.column_stack([np.ones(n), x, x * x])                          # (n, 3)
+    out = np.zeros((n, 2))
+    starts = np.arange(4, n - na + 1)
+    if starts.size == 0:
+        return out
+
+    def window_sums(v):
+        c = np.concatenate([np.zeros((1, *v.shape[1:]), dtype=v.dtype), np.cumsum(v, axis=0)])
+        return c[starts + na] - c[starts]
+
+    def solve(g, h):
+        lam = 1e-12 * np.trace(g, axis1=1, axis2=2).real[:, None, None]
+        eye = np.eye(g.shape[1])[None, :, :]
+        return np.linalg.solve(g + lam * eye, h[..., None])[..., 0]
+
+    cxy = solve(window_sums(np.conj(ac)[:, :, None] * ac[:, None, :]),
+                window_sums(np.conj(ac) * zxy[:, None]))
+    cz = solve(window_sums(ar[:, :, None] * ar[:, None, :]), window_sums(ar * a[:, 2:3]))
+    for col, back in ((0, 1), (1, 2)):
+        k = starts - back
+        dxy = np.abs(np.einsum("ij,ij->i", ac[k], cxy) - zxy[k])
+        dz = np.einsum("ij,ij->i", ar[k], cz) - a[k, 2]
+        out[starts, col] = np.hypot(dxy, dz)
+    return out
