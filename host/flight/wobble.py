@@ -47,6 +47,8 @@ class WobbleEstimate:
     start_sigma_rad_s: float = float("nan")
 
     extrap_decay_1_s: float = float("nan")  # k of the model used for release_rad_s
+    release_method: str = "extrapolated"    # or "two-line" (from the samples after release)
+    extrap_release_rad_s: float = float("nan")  # the window's extrapolation, always
 
     def model(self, t_s: np.ndarray) -> np.ndarray:
         """The fitted rms |wxy| at times t_s: sqrt(A^2 exp(-2 k (t - t0)) + c^2), the model
@@ -84,7 +86,8 @@ def _start_rms(tau: np.ndarray, wxy: np.ndarray) -> tuple[float, float]:
 
 
 def estimate_wobble(rec: Recording, min_samples: int = 10,
-                    release_s: float | None = None) -> WobbleEstimate:
+                    release_s: float | None = None, early: Recording | None = None,
+                    spin_rad_s: float | None = None) -> WobbleEstimate:
     """Amplitude and exponential decay rate of the wobble power over one flight window.
 
     ``release_rad_s`` is the fitted rms wobble at ``release_s`` when given (the
@@ -92,6 +95,12 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     decay, the sigma propagated from the fit's covariance), else at the
     window's first sample. The extrapolation assumes the window's exponential
     holds back to the release, which the window cannot check.
+
+    ``early`` (the samples from the release to the window, and a little into
+    it) and ``spin_rad_s`` (the spin at release) give ``release_rad_s`` directly
+    instead, when they hold at least ``EARLY_MIN_SAMPLES`` usable samples (100
+    Hz and faster): :func:`two_line_release` (``release_method`` says which was
+    used; ``extrap_release_rad_s`` keeps the extrapolation).
     """
     nan = float("nan")
     t = np.asarray(rec.t_s, dtype=float)
@@ -135,11 +144,18 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     s_pow = math.sqrt(max(float(jac @ use["cov"] @ jac), 0.0))
     rel = math.sqrt(power) if power > 0 else nan
     rel_sigma = s_pow / (2.0 * rel) if power > 0 else nan
+    method, extrap = "extrapolated", rel
+    if early is not None and release_s is not None and spin_rad_s is not None:
+        direct = two_line_release(early, float(release_s), float(spin_rad_s))
+        if direct is not None:
+            rel, rel_sigma = direct
+            method = "two-line"
     return WobbleEstimate(
         mean_rad_s=mean, max_rad_s=peak, release_rad_s=rel, release_sigma_rad_s=rel_sigma,
         decay_1_s=k_dec, decay_sigma_1_s=sk, floor_rad_s=math.sqrt(q), fit_ok=True, reason=reason,
         t0_s=t0, amplitude_rad_s=math.sqrt(p_amp), start_rad_s=start,
-        start_sigma_rad_s=start_sigma, extrap_decay_1_s=k,
+        start_sigma_rad_s=start_sigma, extrap_decay_1_s=k, release_method=method,
+        extrap_release_rad_s=extrap,
     )
 
 
@@ -223,3 +239,93 @@ def _power_fit(tau: np.ndarray, y: np.ndarray, span: float, k_max: float,
     cov = cov * infl2
     sig = [math.sqrt(max(float(v), 0.0)) for v in np.diag(cov)]
     return dict(p=[pv, k, qv], s=sig, cov=cov)
+
+
+#: the direct wobble at release: samples from the release to EARLY_S after it ...
+EARLY_S = 0.2
+#: ... at least this many (a rate of 100 Hz or more; below it the nutation, damped at
+#: tens per second in the rigid model, leaves one or two samples)
+EARLY_MIN_SAMPLES = 18
+#: the free nutation's body-frame rate is (I3/I1 - 1) spin: I3/I1 searched over this
+_RATIO_GRID = np.linspace(1.80, 2.10, 13)
+_K_GRID = np.concatenate([[0.0], np.geomspace(0.5, 80.0, 40)])
+
+
+def two_line_release(early: Recording, release_s: float,
+                     spin_rad_s: float) -> tuple[float, float] | None:
+    """|wxy| at the release from the first samples after it: (value, sigma) or None.
+
+    Right after the release the body-frame wobble w = wx + i wy is two lines:
+    the free nutation, turning at (r - 1) spin (r = I3/I1) and damped at k, and
+    the precession forced by the aerodynamic moments, turning at -spin and
+    changing slowly with the speed:
+
+        w(tau) = N exp((-k + i (r - 1) spin) tau) + (P0 + P1 tau) exp(-i spin tau)
+
+    with tau the time since the release. N, P0, P1 are linear; r (1.8-2.1) and
+    k (0-80 /s) by a grid, all cells solved in one batch. The wobble at release
+    is |N + P0|. Sigma: the linear fit's (residual scatter, inflated for its
+    lag-1 correlation), half the spread of |N + P0| over the cells whose fit is
+    as good within 4 residual variances (the grid's r and k uncertain), and
+    d|w|/dtau at the release times a sampling interval (the release time's
+    own uncertainty), in quadrature.
+    """
+    t = np.asarray(early.t_s, dtype=float)
+    g = np.asarray(early.gyro_rad_s, dtype=float)
+    if t.size < 2:
+        return None
+    # a sample within half an interval of the release may still have felt the hand
+    half = 0.5 * float(np.median(np.diff(t)))
+    ok = ((t > release_s + half) & (t <= release_s + EARLY_S)
+          & np.all(np.isfinite(g[:, :2]), axis=1)
+          & ~(early.gyro_clip[:, 0] | early.gyro_clip[:, 1]))
+    if np.count_nonzero(ok) < EARLY_MIN_SAMPLES or not np.isfinite(spin_rad_s) or spin_rad_s == 0:
+        return None
+    tau = t[ok] - release_s
+    w = g[ok, 0] + 1j * g[ok, 1]
+    n = tau.size
+    rr, kk = np.meshgrid(_RATIO_GRID, _K_GRID, indexing="ij")
+    rr, kk = rr.ravel(), kk.ravel()
+    nut = np.exp((-kk[:, None] + 1j * (rr[:, None] - 1.0) * spin_rad_s) * tau[None, :])
+    pre = np.exp(-1j * spin_rad_s * tau)
+    a = np.stack([nut, np.broadcast_to(pre, nut.shape),
+                  np.broadcast_to(tau * pre, nut.shape)], axis=2)       # (cells, n, 3)
+    ah = np.conj(a).transpose(0, 2, 1)
+    gram = ah @ a
+    h = ah @ w
+    lam = 1e-12 * np.trace(gram, axis1=1, axis2=2).real[:, None, None]
+    try:
+        c = np.linalg.solve(gram + lam * np.eye(3)[None], h[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return None
+    resid = np.einsum("cnj,cj->cn", a, c) - w[None, :]
+    sse = np.sum(np.abs(resid) ** 2, axis=1)
+    best = int(np.argmin(sse))
+    dof = 2 * n - 8
+    if dof <= 0 or not np.isfinite(sse[best]):
+        return None
+    s2 = float(sse[best]) / dof
+    est = np.abs(c[:, 0] + c[:, 1])
+    value = float(est[best])
+    # linear part: the variance of N + P0 at the best cell
+    try:
+        cov = np.linalg.inv(gram[best]) * s2
+    except np.linalg.LinAlgError:
+        return None
+    u = np.array([1.0, 1.0, 0.0])
+    var_sum = float(np.real(u @ cov @ u))
+    r = resid[best]
+    rc = r - r.mean()
+    den = float(np.sum(np.abs(rc) ** 2))
+    rho = float(np.real(np.sum(rc[1:] * np.conj(rc[:-1])))) / den if den > 0 else 0.0
+    rho = min(max(rho, 0.0), 0.95)
+    s_lin = math.sqrt(max(var_sum, 0.0) * (1 + rho) / (1 - rho))
+    near = sse <= sse[best] + 4.0 * s2 * (1 + rho) / (1 - rho)
+    spread = float(np.max(est[near]) - np.min(est[near]))
+    # the release time is known to about a sampling interval: |w| changes at d|w|/dtau there
+    nb, p0, p1 = c[best]
+    w0 = nb + p0
+    dw0 = nb * (-kk[best] + 1j * (rr[best] - 1.0) * spin_rad_s) - 1j * spin_rad_s * p0 + p1
+    slope = abs(float(np.real(np.conj(w0) * dw0))) / max(abs(w0), 1e-12)
+    s_time = slope * float(np.median(np.diff(tau)))
+    return value, math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2)

@@ -11,8 +11,8 @@ one or both signs.
 
 Printed per rate: the release error in samples (estimate - truth) as median
 |error|, 95th percentile and worst, with the worst cases' draws; with
-``--wobble`` also the wobble estimates (``estimate_wobble`` on the window
-``measure_flight`` uses) against the true motion.
+``--wobble`` also ``measure_flight``'s wobble estimates against the true
+motion (slower: the spin estimators run too).
 
     python tools/bench/bench_release.py                # 5 rates x 10 cards x 4 throws
     python tools/bench/bench_release.py --cards 3      # quicker
@@ -35,7 +35,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 
 from host.card import read_card
 from host.flight.clip import with_plateau_clips
-from host.flight.release import estimation_window, free_flight_core, gyro_bias, without_gyro_bias
+from host.flight.release import gyro_bias, measure_flight, without_gyro_bias
 from host.flight.split import split_flights
 from host.flight.wobble import estimate_wobble
 from host.recording import Recording
@@ -135,22 +135,23 @@ def _card(job) -> list[dict]:
 
 
 def _wobble_row(rec, seg, tf, motion) -> dict:
-    """The wobble estimate on measure_flight's window against the true motion there."""
-    i, j = estimation_window(rec, seg.release_s, seg.catch_s)
-    i, j = free_flight_core(rec, i, j)
-    win = rec.slice(i, j)
+    """measure_flight's wobble (its window, the spin at release it estimated) against the
+    true motion."""
     t0 = time.process_time()
-    w = estimate_wobble(win, release_s=seg.release_s)
+    fr = measure_flight(rec, seg)
     cpu = time.process_time() - t0
-    _, true = _true_wxy(motion, float(win.t_s[0]), float(win.t_s[0]) + 0.2)
+    w = fr.wobble
+    win0, win1 = fr.window
+    _, true = _true_wxy(motion, win0, win0 + 0.2)
     # the true decay over the same window: the same model fitted to the true body rates
     # (1 ms grid, no noise, no bias, no clipping)
-    k_true = _true_estimate(motion, float(win.t_s[0]), float(win.t_s[-1])).decay_1_s
+    k_true = _true_estimate(motion, win0, win1).decay_1_s
     return dict(start=w.start_rad_s, start_sigma=w.start_sigma_rad_s,
                 start_true=float(np.sqrt(np.mean(true ** 2))),
                 release=w.release_rad_s, release_sigma=w.release_sigma_rad_s,
+                release_method=w.release_method, extrap=w.extrap_release_rad_s,
                 decay=w.decay_1_s, decay_sigma=w.decay_sigma_1_s, decay_true=k_true,
-                decay_true_file=tf["wobble_decay_per_s"], wobble_cpu=cpu)
+                decay_true_file=tf["wobble_decay_per_s"], measure_cpu=cpu)
 
 
 def _pct(x, q):
@@ -188,8 +189,14 @@ def _print_release(rows: list[dict]) -> None:
 def _print_wobble(rows: list[dict]) -> None:
     print()
     print("wobble (rad/s, 1/s) against the true motion; pull = |error| / sigma")
-    print("  rate  n  start: median %, p95 %, pull<=3 | decay vs true over the window: median "
-          "err, p95 |err|, pull<=3, high/low | release vs truth file: median %")
+    print("  start: rms |wxy| over the window's first 0.2 s vs the true rms there")
+    print("  decay: vs the same fit on the true body rates over the same window")
+    print("  release: wobble_release_rad_s vs the truth file's |wxy| at release (> 0.3 rad/s);")
+    print("           two-line: from the samples after the release (100 Hz and up)")
+    print(f"  {'rate':>5} {'n':>3}  {'start: med %':>12} {'p95 %':>6} {'pull<=3':>7} | "
+          f"{'decay: med':>10} {'p95|e|':>6} {'pull<=3':>7} {'hi/lo':>5} | "
+          f"{'release: med %':>14} {'p95 %':>6} {'pull<=3':>7} {'method':>8} "
+          f"| {'extrap. med %':>13}")
     for rate in (*RATES, None):
         rr = [r for r in rows
               if r["found"] and "start" in r and (rate is None or r["rate"] == rate)]
@@ -199,18 +206,21 @@ def _print_wobble(rows: list[dict]) -> None:
         ps = np.array([abs(r["start"] - r["start_true"]) / r["start_sigma"] for r in rr])
         dk = np.array([r["decay"] - r["decay_true"] for r in rr])
         pk = np.abs(dk) / np.array([r["decay_sigma"] for r in rr])
-        er = np.array([abs(r["release"] / r["wobble_true"] - 1) * 100 for r in rr
-                       if r["wobble_true"] > 0.3])
+        big = [r for r in rr if r["wobble_true"] > 0.3]
+        er = np.array([abs(r["release"] / r["wobble_true"] - 1) * 100 for r in big])
+        pr = np.array([abs(r["release"] - r["wobble_true"]) / r["release_sigma"] for r in big])
+        ex = np.array([abs(r["extrap"] / r["wobble_true"] - 1) * 100 for r in big])
+        two = sum(r["release_method"] == "two-line" for r in big)
         lab = "all" if rate is None else f"{rate:.0f}"
-        print(f"  {lab:>5} {len(rr):3d}  {np.median(es):6.2f} {_pct(es, 95):6.2f} "
-              f"{100 * np.mean(ps <= 3):5.1f} % | {np.median(dk):+7.3f} "
-              f"{_pct(np.abs(dk), 95):6.3f} "
-              f"{100 * np.mean(pk <= 3):5.1f} % {int(np.sum(dk > 0))}/{int(np.sum(dk < 0))} | "
-              f"{np.median(er):6.1f}")
-    cpu = [r["wobble_cpu"] for r in rows if "wobble_cpu" in r]
+        print(f"  {lab:>5} {len(rr):3d}  {np.median(es):12.2f} {_pct(es, 95):6.2f} "
+              f"{100 * np.mean(ps <= 3):6.1f}% | {np.median(dk):+10.3f} "
+              f"{_pct(np.abs(dk), 95):6.3f} {100 * np.mean(pk <= 3):6.1f}% "
+              f"{int(np.sum(dk > 0)):>2}/{int(np.sum(dk < 0)):<2} | {np.median(er):14.1f} "
+              f"{_pct(er, 95):6.1f} {100 * np.mean(pr <= 3):6.1f}% {two:>3}/{len(big):<3}  "
+              f"| {np.median(ex):13.1f}")
+    cpu = [r["measure_cpu"] for r in rows if "measure_cpu" in r]
     if cpu:
-        print(f"  estimate_wobble CPU per flight: median {1000 * np.median(cpu):.2f} ms, "
-              f"max {1000 * max(cpu):.2f} ms")
+        print(f"  measure_flight CPU per flight: median {1000 * np.median(cpu):.0f} ms")
 
 
 def main(argv=None) -> int:
