@@ -109,3 +109,39 @@ def test_wobble_at_the_window_start_is_the_rms_of_its_first_samples():
     # nine samples (0.2 s at 40 Hz) of the beat: a few per cent, within the sigma
     assert w.start_rad_s == pytest.approx(np.sqrt(5.0), rel=0.1)
     assert abs(w.start_rad_s - np.sqrt(5.0)) < 3 * w.start_sigma_rad_s
+
+
+def _two_lines(rate, spin=-45.0, ratio=1.93, k=25.0, n0=3.0, p0=0.8, dur=2.0, seed=0):
+    """A nutation damped at k (turning at (ratio - 1) spin) and a slowly growing
+    precession (at -spin), sampled at ``rate`` from the release at t = 0, with gyro noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(1, int(dur * rate)) / rate + rng.uniform(-0.1, 0.1) / rate
+    tau = t
+    w = (n0 * np.exp((-k + 1j * (ratio - 1) * spin) * tau + 0.7j)
+         + p0 * (1 + 0.8 * tau) * np.exp(-1j * spin * tau))
+    w = w + rng.normal(0, 0.01, t.size) + 1j * rng.normal(0, 0.01, t.size)
+    g = np.column_stack([w.real, w.imag, np.full(t.size, spin)])
+    return _rec(t, g), abs(n0 * np.exp(0.7j) + p0)
+
+
+@pytest.mark.parametrize("rate", [100.0, 200.0, 400.0])
+def test_wobble_at_release_from_the_samples_after_it(rate):
+    pulls = []
+    for seed in range(4):
+        rec, true = _two_lines(rate, k=15.0 + 10 * seed, seed=seed)
+        win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+        w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=-45.0)
+        assert w.release_method == "two-line"
+        assert w.release_rad_s == pytest.approx(true, rel=0.05)
+        pulls.append((w.release_rad_s - true) / w.release_sigma_rad_s)
+        # the window alone cannot see the nutation damped away before it starts
+        assert abs(w.extrap_release_rad_s / true - 1) > 0.2
+    assert np.all(np.abs(pulls) <= 3.0), pulls
+
+
+def test_below_100_hz_the_wobble_at_release_is_extrapolated():
+    rec, _ = _two_lines(40.0)
+    win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+    w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=-45.0)
+    assert w.release_method == "extrapolated"
+    assert w.release_rad_s == w.extrap_release_rad_s
