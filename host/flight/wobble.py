@@ -150,6 +150,11 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
         if direct is not None:
             rel, rel_sigma = direct
             method = "two-line"
+    if method == "extrapolated" and lever > 0:
+        reason = (reason + "; " if reason else "") + (
+            f"wobble at release extrapolated {lever:.2f} s back from the window: a faster "
+            "decay right after the release is not seen (fewer than "
+            f"{EARLY_MIN_SAMPLES} samples in the {EARLY_S:g} s after it)")
     return WobbleEstimate(
         mean_rad_s=mean, max_rad_s=peak, release_rad_s=rel, release_sigma_rad_s=rel_sigma,
         decay_1_s=k_dec, decay_sigma_1_s=sk, floor_rad_s=math.sqrt(q), fit_ok=True, reason=reason,
