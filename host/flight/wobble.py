@@ -99,7 +99,7 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     ``early`` (the samples from the release to the window, and a little into
     it) and ``spin_rad_s`` (the spin at release) give ``release_rad_s`` directly
     instead, when they hold at least ``EARLY_MIN_SAMPLES`` usable samples (100
-    Hz and faster): :func:`two_line_release` (``release_method`` says which was
+    Hz and faster): :func:`_two_line_release` (``release_method`` says which was
     used; ``extrap_release_rad_s`` keeps the extrapolation).
     """
     nan = float("nan")
@@ -146,7 +146,7 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     rel_sigma = s_pow / (2.0 * rel) if power > 0 else nan
     method, extrap = "extrapolated", rel
     if early is not None and release_s is not None and spin_rad_s is not None:
-        direct = two_line_release(early, float(release_s), float(spin_rad_s))
+        direct = _two_line_release(early, float(release_s), float(spin_rad_s))
         if direct is not None:
             rel, rel_sigma = direct
             method = "two-line"
@@ -256,7 +256,7 @@ _RATIO_GRID = np.linspace(1.80, 2.10, 13)
 _K_GRID = np.concatenate([[0.0], np.geomspace(0.5, 80.0, 40)])
 
 
-def two_line_release(early: Recording, release_s: float,
+def _two_line_release(early: Recording, release_s: float,
                      spin_rad_s: float) -> tuple[float, float] | None:
     """|wxy| at the release from the first samples after it: (value, sigma) or None.
 
