@@ -413,7 +413,10 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     tt = t[lo - 2:i_far + na]
     w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na])
     phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(tt))])
-    misses = _walk_misses(tt - tt[(tt.size - 1) // 2], a, np.exp(-1j * phi), na)
+    try:
+        misses = _walk_misses(tt - tt[(tt.size - 1) // 2], a, np.exp(-1j * phi), na)
+    except np.linalg.LinAlgError:       # degenerate data (a constant signal): no walk
+        return None
     # misses[m] for the fit starting at local sample m (m >= 4): predictions of m - 1, m - 2
     done: list[float] = []          # the walk's misses so far, sorted
     for m in range(i_far - (lo - 2), 3, -1):
