@@ -291,37 +291,24 @@ def _two_line_release(early: Recording, release_s: float,
     n = tau.size
     rr, kk = np.meshgrid(_RATIO_GRID, _K_GRID, indexing="ij")
     rr, kk = rr.ravel(), kk.ravel()
-    # exp((-k + i (r - 1) spin) tau), separated: a damping row per k, a turning row per r
-    damp = np.exp(-np.outer(_K_GRID, tau))                             # (K, n)
-    turn = np.exp(1j * np.outer((_RATIO_GRID - 1.0) * spin_rad_s, tau))  # (R, n)
-    nut = (turn[:, None, :] * damp[None, :, :]).reshape(rr.size, n)
+    nut = np.exp((-kk[:, None] + 1j * (rr[:, None] - 1.0) * spin_rad_s) * tau[None, :])
     pre = np.exp(-1j * spin_rad_s * tau)
-    # the normal equations of every cell from sums: the precession columns are the same
-    # in every cell, so one product gives the nutation column's inner products
-    # conj(nut) @ B as conj(nut @ conj(B)): no conjugate copy of the large matrix
-    cross = np.conj(nut @ np.conj(np.column_stack([pre, tau * pre, w])))   # (cells, 3)
-    gram = np.empty((rr.size, 3, 3), dtype=complex)
-    gram[:, 0, 0] = np.tile(np.sum(damp * damp, axis=1), _RATIO_GRID.size)
-    gram[:, 0, 1], gram[:, 0, 2] = cross[:, 0], cross[:, 1]
-    gram[:, 1, 0], gram[:, 2, 0] = np.conj(cross[:, 0]), np.conj(cross[:, 1])
-    gram[:, 1, 1], gram[:, 1, 2] = n, np.sum(tau)
-    gram[:, 2, 1], gram[:, 2, 2] = np.sum(tau), np.sum(tau * tau)
-    hp = np.conj(pre) @ w
-    hq = np.conj(pre * tau) @ w
-    h = np.column_stack([cross[:, 2], np.full(rr.size, hp), np.full(rr.size, hq)])
+    a = np.stack([nut, np.broadcast_to(pre, nut.shape),
+                  np.broadcast_to(tau * pre, nut.shape)], axis=2)       # (cells, n, 3)
+    ah = np.conj(a).transpose(0, 2, 1)
+    gram = ah @ a
+    h = ah @ w
     lam = 1e-12 * np.trace(gram, axis1=1, axis2=2).real[:, None, None]
     try:
         c = np.linalg.solve(gram + lam * np.eye(3)[None], h[..., None])[..., 0]
     except np.linalg.LinAlgError:
         return None
-    sse = np.maximum(float(np.real(np.vdot(w, w))) - np.real(np.sum(np.conj(h) * c, axis=1)), 0.0)
+    resid = np.einsum("cnj,cj->cn", a, c) - w[None, :]
+    sse = np.sum(np.abs(resid) ** 2, axis=1)
     best = int(np.argmin(sse))
     dof = 2 * n - 8
     if dof <= 0 or not np.isfinite(sse[best]):
         return None
-    cb = c[best]
-    resid_best = cb[0] * nut[best] + (cb[1] + cb[2] * tau) * pre - w
-    sse[best] = float(np.sum(np.abs(resid_best) ** 2))
     s2 = float(sse[best]) / dof
     est = np.abs(c[:, 0] + c[:, 1])
     value = float(est[best])
@@ -332,7 +319,8 @@ def _two_line_release(early: Recording, release_s: float,
         return None
     u = np.array([1.0, 1.0, 0.0])
     var_sum = float(np.real(u @ cov @ u))
-    rc = resid_best - resid_best.mean()
+    r = resid[best]
+    rc = r - r.mean()
     den = float(np.sum(np.abs(rc) ** 2))
     rho = float(np.real(np.sum(rc[1:] * np.conj(rc[:-1])))) / den if den > 0 else 0.0
     rho = min(max(rho, 0.0), 0.95)
