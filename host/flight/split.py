@@ -46,11 +46,12 @@ _TOP_FRAC = 0.9
 #: the impulse's falling edge ends where |a| falls by less than this fraction of the
 #: edge's steepest step (free flight changes |a| slowly; 0.25-0.4 give the same result)
 _EDGE_FRAC = 1.0 / 3.0
-#: sampling intervals up to this (75 Hz and faster) resolve the impulse's taper over
-#: several samples: the release is then refined by walking back from free flight
-#: (``_release_walk``); slower rates see the taper in one or two samples, where the
-#: edge rule is as good
-_WALK_MAX_DT_S = 1.0 / 75.0
+#: sampling intervals up to this (35 Hz and faster) resolve the impulse's taper over
+#: at least two samples and give the free-flight model its 8 samples within 0.23 s:
+#: the release is then refined by walking back from free flight (``_release_walk``).
+#: At 25 Hz the walk stopped early (1.3 samples on median over 40 throws) where the
+#: edge rule is within 0.7, so slower rates keep the edge rule
+_WALK_MAX_DT_S = 1.0 / 35.0
 #: the walk starts this long after the edge rule's release ...
 _WALK_SEARCH_S = 0.15
 #: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
@@ -59,6 +60,10 @@ _WALK_MIN_N = 8
 #: a sample leaves free flight when its deviation from the model exceeds this many times
 #: the median deviation of the walk's steps so far (at least _WALK_REF of them)
 _WALK_K = 8.0
+#: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
+#: this many times the floor (0.1 g): the model does not describe the flight (in the
+#: synthetic flights the misses are 0.1-0.7 m/s^2)
+_WALK_BAD = 3.0
 _WALK_REF = 6
 
 
@@ -424,6 +429,8 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
         q = len(done)
         if q >= _WALK_REF:
             med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
+            if q == _WALK_REF and med > _WALK_BAD * floor:
+                return None         # the free-flight model does not describe this flight
             thr = max(_WALK_K * med, floor)
             if d1 > thr and d2 > thr:
                 j = lo - 2 + m      # first free-flight sample
