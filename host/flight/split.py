@@ -62,8 +62,9 @@ _WALK_MIN_N = 8
 _WALK_K = 8.0
 #: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
 #: this many times the floor (0.1 g): the model does not describe the flight (in the
-#: synthetic flights the misses are 0.1-0.7 m/s^2)
-_WALK_BAD = 3.0
+#: synthetic flights the median is 0.1-4 m/s^2, in a hand-made test recording whose
+#: in-plane force turns the unphysical way about 16)
+_WALK_BAD = 10.0
 _WALK_REF = 6
 
 
