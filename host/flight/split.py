@@ -14,10 +14,12 @@ with a large |a| (the arm's pull, peaking while the wrist spins the disc up)
 that falls steeply to the free-flight level at release; the catch is an
 impulse when the hand stops the disc. The release is found by following the
 impulse's falling edge from its top until |a| stops falling steeply, and put
-half-way between the last edge sample and the first free-flight sample; the
-catch where |a| leaves its in-flight level (or |gz| drops), then traced back
-to the first of the run of large steps of the acceleration vector that leads
-there (the hand turns the vector before |a| changes).
+half-way between the last edge sample and the first free-flight sample (at
+35 Hz and faster then refined by walking back from free flight to the first
+sample the hand still moved: ``_release_walk``); the catch where |a| leaves
+its in-flight level (or |gz| drops), then traced back to the first of the
+run of large steps of the acceleration vector that leads there (the hand
+turns the vector before |a| changes).
 """
 
 from __future__ import annotations
