@@ -14,18 +14,22 @@ with a large |a| (the arm's pull, peaking while the wrist spins the disc up)
 that falls steeply to the free-flight level at release; the catch is an
 impulse when the hand stops the disc. The release is found by following the
 impulse's falling edge from its top until |a| stops falling steeply, and put
-half-way between the last edge sample and the first free-flight sample; the
-catch where |a| leaves its in-flight level (or |gz| drops), then traced back
-to the first of the run of large steps of the acceleration vector that leads
-there (the hand turns the vector before |a| changes).
+half-way between the last edge sample and the first free-flight sample (at
+35 Hz and faster then refined by walking back from free flight to the first
+sample the hand still moved: ``_release_walk``); the catch where |a| leaves
+its in-flight level (or |gz| drops), then traced back to the first of the
+run of large steps of the acceleration vector that leads there (the hand
+turns the vector before |a| changes).
 """
 
 from __future__ import annotations
 
+import bisect
 import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, rank_filter
 
 from host.recording import Recording
 
@@ -44,6 +48,26 @@ _TOP_FRAC = 0.9
 #: the impulse's falling edge ends where |a| falls by less than this fraction of the
 #: edge's steepest step (free flight changes |a| slowly; 0.25-0.4 give the same result)
 _EDGE_FRAC = 1.0 / 3.0
+#: sampling intervals up to this (35 Hz and faster) resolve the impulse's taper over
+#: at least two samples and give the free-flight model its 8 samples within 0.23 s:
+#: the release is then refined by walking back from free flight (``_release_walk``).
+#: At 25 Hz the walk stopped early (1.3 samples on median over 40 throws) where the
+#: edge rule is within 0.7, so slower rates keep the edge rule
+_WALK_MAX_DT_S = 1.0 / 35.0
+#: the walk starts this long after the edge rule's release ...
+_WALK_SEARCH_S = 0.15
+#: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
+_WALK_FIT_S = 0.04
+_WALK_MIN_N = 8
+#: a sample leaves free flight when its deviation from the model exceeds this many times
+#: the median deviation of the walk's steps so far (at least _WALK_REF of them)
+_WALK_K = 8.0
+#: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
+#: this many times the floor (0.1 g): the model does not describe the flight (in the
+#: synthetic flights the median is 0.1-4 m/s^2, in a hand-made test recording whose
+#: in-plane force turns the unphysical way about 16)
+_WALK_BAD = 10.0
+_WALK_REF = 6
 
 
 @dataclass(frozen=True)
@@ -145,7 +169,7 @@ def split_flights(rec: Recording, *, threshold_rad_s: float | None = None,
     dt = float(np.median(np.diff(t))) if n > 1 else 0.0
     out: list[FlightSegment] = []
     for r0, r1 in merged:
-        seg = _segment(r0, r1, t, agz, sat, acc, amag, dt, acc_impulse_mps2, search_s)
+        seg = _segment(r0, r1, t, agz, gz, sat, acc, amag, dt, acc_impulse_mps2, search_s)
         if seg is None:
             continue
         start, stop, rel, cat, rel_ok, cat_ok = seg
@@ -169,9 +193,10 @@ def split_flights(rec: Recording, *, threshold_rad_s: float | None = None,
     return out
 
 
-def _segment(r0, r1, t, agz, sat, acc, amag, dt, impulse, search_s):
+def _segment(r0, r1, t, agz, gz_signed, sat, acc, amag, dt, impulse, search_s):
     """Refine a spin run [r0, r1) into (start, stop, release_s, catch_s, refined flags)."""
     n = t.size
+    gz = gz_signed
     length = r1 - r0
     mid = r0 + length // 2
     c0 = r0 + length // 4
@@ -211,8 +236,7 @@ def _segment(r0, r1, t, agz, sat, acc, amag, dt, impulse, search_s):
         kw = max(round(0.25 / dt), 3) if dt > 0 else 3
         lo_c = max(mid - kw, 0)
         if hi_end - lo_c > kw:
-            ref = np.median(np.lib.stride_tricks.sliding_window_view(
-                amag[lo_c:hi_end - 1], kw), axis=1)     # level before sample lo_c + kw + i
+            ref = _sliding_median(amag[lo_c:hi_end - 1], kw)   # level before lo_c + kw + i
             dev = np.abs(amag[lo_c + kw:hi_end] - ref)
             thr_dev = max(impulse, 6.0 * 1.4826 * mad)
             first = np.flatnonzero(dev > thr_dev)
@@ -245,8 +269,9 @@ def _segment(r0, r1, t, agz, sat, acc, amag, dt, impulse, search_s):
     lo = max(mid - k, r0)
     hi = min(n, r1 + 1)
     if hi - lo > k:
-        win = np.lib.stride_tricks.sliding_window_view(agz[lo:hi - 1], k)
-        recent = win.max(axis=1)                   # max of agz[j-k:j] for j = lo+k ...
+        seg_gz = agz[lo:hi - 1]
+        recent = maximum_filter1d(seg_gz, k, mode="nearest")[k // 2:k // 2 + seg_gz.size - k + 1]
+        # recent[i]: max of agz[j-k:j] for j = lo+k+i
         cur = agz[lo + k:hi]
         drop = np.flatnonzero(cur < _DROP_FRAC * recent)
         if drop.size:
@@ -266,9 +291,25 @@ def _segment(r0, r1, t, agz, sat, acc, amag, dt, impulse, search_s):
         # no throw impulse: the release is at the end of the spin-up
         start = s_up
         rel = 0.5 * (t[s_up - 1] + t[s_up]) if s_up > 0 else t[s_up]
+    if rel_ok and 0 < dt <= _WALK_MAX_DT_S:
+        walked = _release_walk(t, acc, gz, sat, start, min(stop, r1), dt, 0.1 * impulse)
+        if walked is not None:
+            start, rel = walked
     if stop <= start:
         return None
     return start, stop, rel, cat, rel_ok, cat_ok
+
+
+def _sliding_median(x: np.ndarray, k: int) -> np.ndarray:
+    """Median of every window x[i:i+k] (i = 0 .. len - k), as np.median of a sliding
+    window view gives it (the mean of the two middle values for even k), by two rank
+    filters; with non-finite values np.median itself."""
+    if not np.all(np.isfinite(x)):
+        return np.median(np.lib.stride_tricks.sliding_window_view(x, k), axis=1)
+    h, m = k // 2, x.size - k + 1
+    lo = rank_filter(x, (k - 1) // 2, size=k, mode="nearest")[h:h + m]
+    hi = rank_filter(x, k // 2, size=k, mode="nearest")[h:h + m]
+    return 0.5 * (lo + hi)
 
 
 def _release_edge(amag, t, i, lim, quiet):
@@ -332,3 +373,106 @@ def _steady(gz: np.ndarray, sign: int, tol: float) -> bool:
     coef = np.polyfit(x, y, 1)
     resid = y - np.polyval(coef, x)
     return float(np.sqrt(np.mean(resid * resid))) <= tol * float(np.mean(y))
+
+
+def _turn_rate(t, acc, gz, clip):
+    """The disc's rotation rate about its axis per sample: gz, and where gz is clipped
+    the turning rate of the accelerometer's x/y vector between samples (the in-flight
+    force is nearly fixed in the non-spinning frame, so in the disc frame it turns at
+    minus the spin; differences remove what is fixed in the disc frame, such as the
+    centripetal term of an off-axis sensor), at least the clip level with gz's sign."""
+    if not clip.any():
+        return gz
+    z = acc[:, 0] + 1j * acc[:, 1]
+    d = np.diff(z)
+    step = float(np.median(np.diff(t)))
+    w_hat = -float(np.angle(np.sum(d[1:] * np.conj(d[:-1])))) / step
+    sign = float(np.sign(np.median(gz)))
+    level = float(np.max(np.abs(gz)))
+    if not (np.sign(w_hat) == sign and abs(w_hat) >= level):
+        w_hat = sign * level
+    return np.where(clip, w_hat, gz)
+
+
+def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
+    """(start, release_s) by walking back from free flight to the first sample the hand
+    still moved, or None.
+
+    In free flight the accelerometer sees the air force, nearly fixed in the
+    non-spinning frame and slowly changing, plus terms fixed in the disc frame
+    (the centripetal term of an off-axis sensor): over a few tens of ms, in the
+    disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` for x/y (phi the
+    spin angle from gz) and a quadratic for z. Starting ``_WALK_SEARCH_S`` after
+    the edge rule's release ``i0``, the model is fitted to the next
+    ``_WALK_FIT_S`` of samples and the two samples before them predicted; the
+    walk steps back one sample at a time until both predictions miss by more
+    than ``_WALK_K`` times the median miss of the walk so far (and ``floor``):
+    the sample just before the fit felt the hand. The release is half-way
+    between it and the first free-flight sample. Whether the hand's force
+    tapers to zero (a kink) or stops at once (a step), the first sample it
+    moved leaves the model.
+    """
+    na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
+    lo = max(i0 - 4, 2)
+    i_far = min(i0 + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
+    if i_far - lo <= _WALK_REF or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
+        return None
+    a = acc[lo - 2:i_far + na]
+    tt = t[lo - 2:i_far + na]
+    w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na])
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(tt))])
+    try:
+        misses = _walk_misses(tt - tt[(tt.size - 1) // 2], a, np.exp(-1j * phi), na)
+    except np.linalg.LinAlgError:       # degenerate data (a constant signal): no walk
+        return None
+    # misses[m] for the fit starting at local sample m (m >= 4): predictions of m - 1, m - 2
+    done: list[float] = []          # the walk's misses so far, sorted
+    for m in range(i_far - (lo - 2), 3, -1):
+        d1, d2 = float(misses[m, 0]), float(misses[m, 1])
+        q = len(done)
+        if q >= _WALK_REF:
+            med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
+            if q == _WALK_REF and med > _WALK_BAD * floor:
+                return None         # the free-flight model does not describe this flight
+            thr = max(_WALK_K * med, floor)
+            if d1 > thr and d2 > thr:
+                j = lo - 2 + m      # first free-flight sample
+                return j, 0.5 * (t[j - 1] + t[j])
+        bisect.insort(done, d1)
+    return None
+
+
+def _walk_misses(x, a, rot, na):
+    """For every fit start m (4 <= m <= len - na): the free-flight model of
+    ``_release_walk`` fitted to samples [m, m + na) and its misses at m - 1 and m - 2,
+    as an (len, 2) array (rows below 4 unused). All windows at once: the normal
+    equations are sliding sums of the samples' outer products, solved in one batch
+    (with a relative ridge of 1e-12 against the near-collinear columns of a slowly
+    turning disc)."""
+    n = x.size
+    zxy = a[:, 0] + 1j * a[:, 1]
+    ac = np.column_stack([np.ones(n), x, rot, rot * x, rot * x * x])      # (n, 5) complex
+    ar = np.column_stack([np.ones(n), x, x * x])                          # (n, 3)
+    out = np.zeros((n, 2))
+    starts = np.arange(4, n - na + 1)
+    if starts.size == 0:
+        return out
+
+    def window_sums(v):
+        c = np.concatenate([np.zeros((1, *v.shape[1:]), dtype=v.dtype), np.cumsum(v, axis=0)])
+        return c[starts + na] - c[starts]
+
+    def solve(g, h):
+        lam = 1e-12 * np.trace(g, axis1=1, axis2=2).real[:, None, None]
+        eye = np.eye(g.shape[1])[None, :, :]
+        return np.linalg.solve(g + lam * eye, h[..., None])[..., 0]
+
+    cxy = solve(window_sums(np.conj(ac)[:, :, None] * ac[:, None, :]),
+                window_sums(np.conj(ac) * zxy[:, None]))
+    cz = solve(window_sums(ar[:, :, None] * ar[:, None, :]), window_sums(ar * a[:, 2:3]))
+    for col, back in ((0, 1), (1, 2)):
+        k = starts - back
+        dxy = np.abs(np.einsum("ij,ij->i", ac[k], cxy) - zxy[k])
+        dz = np.einsum("ij,ij->i", ar[k], cz) - a[k, 2]
+        out[starts, col] = np.hypot(dxy, dz)
+    return out

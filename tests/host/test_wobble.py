@@ -42,17 +42,21 @@ def test_faster_damping_gives_a_larger_rate():
 
 
 def test_floor_is_fitted_when_wobble_decays_onto_a_constant():
-    # |wxy| = 2 exp(-2 t) + 0.5 built directly (a forced precession floor)
+    # a free nutation 2 exp(-2 t) (turning at +40 rad/s in the body frame) and a constant
+    # forced precession 0.5 (turning at -50 rad/s): two lines, so |wxy| beats and the
+    # powers add, |wxy|^2 = 4 exp(-4 t) + 0.25 on average
     t = np.linspace(0, 3, 121)
-    g = np.zeros((t.size, 3))
-    amp = 2.0 * np.exp(-2.0 * t) + 0.5
-    g[:, 0] = amp * np.cos(40 * t)
-    g[:, 1] = amp * np.sin(40 * t)
-    rec = _rec(t, g)
-    w = estimate_wobble(rec)
-    assert w.floor_rad_s == pytest.approx(0.5, abs=0.02)
-    assert w.decay_1_s == pytest.approx(2.0, rel=0.03)
-    assert w.release_rad_s == pytest.approx(2.5, rel=0.01)
+    z = 2.0 * np.exp(-2.0 * t) * np.exp(1j * 40 * t) + 0.5 * np.exp(-1j * 50 * t + 0.3j)
+    g = np.column_stack([z.real, z.imag, np.full(t.size, -50.0)])
+    w = estimate_wobble(_rec(t, g))
+    assert w.floor_rad_s == pytest.approx(0.5, abs=0.05)
+    # the beat (cross term 2 exp(-2 t) cos(90 t)) is correlated noise on the power:
+    # within its sigma, which the lag-1 inflation keeps honest
+    assert w.extrap_decay_1_s == pytest.approx(2.0, rel=0.15)
+    # the reported decay is the power's without a floor: slower than the nutation's
+    assert 0.3 < w.decay_1_s < 1.8
+    assert w.release_rad_s == pytest.approx(np.sqrt(4.25), rel=0.06)
+    assert abs(w.release_rad_s - np.sqrt(4.25)) < 3 * w.release_sigma_rad_s
 
 
 def test_too_few_samples_and_all_clipped():
@@ -105,3 +109,39 @@ def test_wobble_at_the_window_start_is_the_rms_of_its_first_samples():
     # nine samples (0.2 s at 40 Hz) of the beat: a few per cent, within the sigma
     assert w.start_rad_s == pytest.approx(np.sqrt(5.0), rel=0.1)
     assert abs(w.start_rad_s - np.sqrt(5.0)) < 3 * w.start_sigma_rad_s
+
+
+def _two_lines(rate, spin=-45.0, ratio=1.93, k=25.0, n0=3.0, p0=0.8, dur=2.0, seed=0):
+    """A nutation damped at k (turning at (ratio - 1) spin) and a slowly growing
+    precession (at -spin), sampled at ``rate`` from the release at t = 0, with gyro noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(1, int(dur * rate)) / rate + rng.uniform(-0.1, 0.1) / rate
+    tau = t
+    w = (n0 * np.exp((-k + 1j * (ratio - 1) * spin) * tau + 0.7j)
+         + p0 * (1 + 0.8 * tau) * np.exp(-1j * spin * tau))
+    w = w + rng.normal(0, 0.01, t.size) + 1j * rng.normal(0, 0.01, t.size)
+    g = np.column_stack([w.real, w.imag, np.full(t.size, spin)])
+    return _rec(t, g), abs(n0 * np.exp(0.7j) + p0)
+
+
+@pytest.mark.parametrize("rate", [100.0, 200.0, 400.0])
+def test_wobble_at_release_from_the_samples_after_it(rate):
+    pulls = []
+    for seed in range(4):
+        rec, true = _two_lines(rate, k=15.0 + 10 * seed, seed=seed)
+        win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+        w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=-45.0)
+        assert w.release_method == "two-line"
+        assert w.release_rad_s == pytest.approx(true, rel=0.05)
+        pulls.append((w.release_rad_s - true) / w.release_sigma_rad_s)
+        # the window alone cannot see the nutation damped away before it starts
+        assert abs(w.extrap_release_rad_s / true - 1) > 0.2
+    assert np.all(np.abs(pulls) <= 3.0), pulls
+
+
+def test_below_100_hz_the_wobble_at_release_is_extrapolated():
+    rec, _ = _two_lines(40.0)
+    win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+    w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=-45.0)
+    assert w.release_method == "extrapolated"
+    assert w.release_rad_s == w.extrap_release_rad_s
