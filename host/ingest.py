@@ -14,20 +14,18 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from host.flight.clip import with_plateau_clips
-from host.flight.release import (
-    FlightRelease,
-    gyro_bias,
-    measure_flight,
-    to_release_state,
-    without_gyro_bias,
-)
-from host.flight.spin import DEFAULT_INERTIA_RATIO, DEFAULT_INERTIA_RATIO_SIGMA, METHODS
-from host.flight.split import FlightSegment, split_flights
+# the estimators (and the numerical libraries they load) are imported where they are
+# used, so that ``host ingest`` checks its arguments before loading them
+from host.flight.spin import DEFAULT_INERTIA_RATIO, DEFAULT_INERTIA_RATIO_SIGMA
 from host.recording import Issue, Recording
+
+if TYPE_CHECKING:
+    from host.flight.release import FlightRelease
+    from host.flight.split import FlightSegment
 
 log = logging.getLogger(__name__)
 
@@ -225,17 +223,31 @@ def summarise(kind: str, recs: list[Recording], issues: list[Issue], extra: dict
                 errors=by_sev.get("error", 0), issues=[str(i) for i in issues], **extra)
 
 
-def ingest(path: str, opts: IngestOptions | None = None,
-           progress: Callable[[str], None] | None = None) -> IngestResult:
-    """Read ``path`` and measure every flight in it."""
-    opts = IngestOptions() if opts is None else opts
-    say = progress or (lambda _msg: None)
+@dataclass(frozen=True)
+class Prepared:
+    """A file read and split, before its flights are measured (``prepare``)."""
+
+    path: str
+    kind: str
+    recordings: list             # per session, gyro bias off and plateau clips marked
+    issues: list
+    extra: dict
+    time_sigma_rel: float
+    biases: list                 # per session: the gyro bias taken off, or None
+    segments: list               # per session: its FlightSegments
+
+
+def prepare(path: str, opts: IngestOptions,
+            say: Callable[[str], None] = lambda _msg: None) -> Prepared:
+    """Read ``path`` and split its sessions into flights (no estimator run yet)."""
+    from host.flight.clip import with_plateau_clips
+    from host.flight.release import gyro_bias, without_gyro_bias
+    from host.flight.split import split_flights
     kind, recs, issues, extra = load(path, opts)
     say(f"read {sum(r.n for r in recs)} samples in {len(recs)} session(s)")
     tsig = opts.time_sigma_rel
     if tsig is None:
         tsig = RATE_ONLY_TIME_SIGMA if extra.get("time_from_rate") else 0.0
-    flights: list[MeasuredFlight] = []
     biases = []
     if opts.gyro_bias:
         for ri, rec in enumerate(recs):
@@ -243,32 +255,122 @@ def ingest(path: str, opts: IngestOptions | None = None,
             biases.append(None if b is None else [float(v) for v in b])
             if b is not None:
                 recs[ri] = without_gyro_bias(rec, b)
-    rate_checks = []
+    segments = []
     for ri, rec in enumerate(recs):
         if opts.plateau_clips:
             rec = recs[ri] = with_plateau_clips(rec)
-        first = len(flights)
         try:
-            segs = split_flights(rec, threshold_rad_s=opts.threshold_rad_s)
+            segments.append(split_flights(rec, threshold_rad_s=opts.threshold_rad_s))
         except ValueError as exc:
             raise IngestError(f"{path}: session {rec.session}: {exc}") from None
-        for k, seg in enumerate(segs):
-            fr = measure_flight(rec, seg, hand=opts.hand, inertia_ratio=opts.inertia_ratio,
-                                inertia_ratio_sigma=opts.inertia_ratio_sigma, trim_s=opts.trim_s,
-                                time_sigma_rel=tsig)
+    return Prepared(path, kind, recs, issues, extra, tsig, biases, segments)
+
+
+def measure_segments(rec: Recording, segments: list, opts: IngestOptions,
+                     time_sigma_rel: float) -> list:
+    """host.flight.release.measure_flight of each segment of ``rec``, in order."""
+    from host.flight.release import measure_flight
+    return [measure_flight(rec, seg, hand=opts.hand, inertia_ratio=opts.inertia_ratio,
+                           inertia_ratio_sigma=opts.inertia_ratio_sigma, trim_s=opts.trim_s,
+                           time_sigma_rel=time_sigma_rel) for seg in segments]
+
+
+def finish(prep: Prepared, releases: list, opts: IngestOptions) -> IngestResult:
+    """The IngestResult of a prepared file and its flights' measurements (``releases``:
+    per session, one FlightRelease per segment)."""
+    recs = prep.recordings
+    flights: list[MeasuredFlight] = []
+    rate_checks = []
+    for ri, rec in enumerate(recs):
+        first = len(flights)
+        for seg, fr in zip(prep.segments[ri], releases[ri], strict=True):
             flights.append(MeasuredFlight(len(flights) + 1, ri, seg, fr))
-            if (k + 1) % 50 == 0:
-                say(f"session {rec.session}: {k + 1}/{len(segs)} flights measured")
-        say(f"session {rec.session}: {len(segs)} flight(s)")
-        rate_checks.append(_rate_check(rec, flights, first, tsig, opts.trust_gyro_rate))
-    summary = summarise(kind, recs, issues, extra)
-    summary["source"] = path
+        rate_checks.append(_rate_check(rec, flights, first, prep.time_sigma_rel,
+                                       opts.trust_gyro_rate))
+    summary = summarise(prep.kind, recs, prep.issues, prep.extra)
+    summary["source"] = prep.path
     summary["flights"] = len(flights)
-    summary["time_sigma_rel"] = tsig
-    summary["gyro_bias_rad_s"] = biases     # per session, None: not enough quiet
+    summary["time_sigma_rel"] = prep.time_sigma_rel
+    summary["gyro_bias_rad_s"] = prep.biases     # per session, None: not enough quiet
     summary["rate_check"] = [rc.as_dict() | {"message": rc.message} for rc in rate_checks]
     summary["plateau_clips"] = [r.meta.get("plateau_clips", []) for r in recs]
-    return IngestResult(path, kind, recs, flights, issues, summary)
+    return IngestResult(prep.path, prep.kind, recs, flights, prep.issues, summary)
+
+
+def ingest(path: str, opts: IngestOptions | None = None,
+           progress: Callable[[str], None] | None = None, jobs: int = 1) -> IngestResult:
+    """Read ``path`` and measure every flight in it; ``jobs`` > 1: the flights are
+    measured in that many processes (``host.ingest_jobs``), with the same results."""
+    opts = IngestOptions() if opts is None else opts
+    say = progress or (lambda _msg: None)
+    prep = prepare(path, opts, say)
+    if jobs > 1:
+        from host.ingest_jobs import measure_pooled
+        releases = measure_pooled([prep], opts, jobs, say)[0]
+    else:
+        releases = []
+        for rec, segs in zip(prep.recordings, prep.segments, strict=True):
+            out = []
+            for k in range(0, len(segs), PROGRESS_FLIGHTS):
+                out += measure_segments(rec, segs[k:k + PROGRESS_FLIGHTS], opts,
+                                        prep.time_sigma_rel)
+                if len(out) % PROGRESS_FLIGHTS == 0:
+                    say(f"session {rec.session}: {len(out)}/{len(segs)} flights measured")
+            say(f"session {rec.session}: {len(segs)} flight(s)")
+            releases.append(out)
+    return finish(prep, releases, opts)
+
+
+#: flights between two progress messages of a session
+PROGRESS_FLIGHTS = 50
+
+
+def ingest_files(paths: list[str], opts: IngestOptions | None = None,
+                 progress: Callable[[str], None] | None = None, jobs: int = 1) -> IngestResult:
+    """``ingest`` of several files as one result (``merge``): flights numbered over all of
+    them in the order given. The first file (in that order) that cannot be read raises
+    its IngestError. ``jobs`` > 1: files are read and their flights measured in that
+    many processes (``host.ingest_jobs``), with the same results."""
+    opts = IngestOptions() if opts is None else opts
+    if len(paths) == 1:
+        return ingest(paths[0], opts, progress, jobs)
+    if jobs > 1:
+        from host.ingest_jobs import ingest_pooled
+        return merge(ingest_pooled(paths, opts, jobs, progress))
+    return merge([ingest(p, opts, _prefixed(progress, p)) for p in paths])
+
+
+def _prefixed(progress: Callable[[str], None] | None, path: str
+              ) -> Callable[[str], None] | None:
+    """``progress`` with each message led by ``path``."""
+    if progress is None:
+        return None
+    return lambda msg: progress(f"{path}: {msg}")
+
+
+def merge(results: list[IngestResult]) -> IngestResult:
+    """Several files' results as one: recordings and issues in order, flights numbered
+    1.. over all; the summary adds up the counts and keeps each file's own summary
+    under ``files`` (``source`` is the list of files). One result is returned as it is."""
+    if len(results) == 1:
+        return results[0]
+    recs: list = []
+    flights: list = []
+    issues: list = []
+    for res in results:
+        for mf in res.flights:
+            flights.append(replace(mf, number=len(flights) + 1,
+                                   recording=mf.recording + len(recs)))
+        recs += res.recordings
+        issues += res.issues
+    kinds = {res.kind for res in results}
+    kind = kinds.pop() if len(kinds) == 1 else "mixed"
+    summary = summarise(kind, recs, issues, {})
+    summary["source"] = [res.source for res in results]
+    summary["flights"] = len(flights)
+    summary["files"] = [res.summary for res in results]
+    return IngestResult(", ".join(res.source for res in results), kind, recs, flights, issues,
+                        summary)
 
 
 def _rate_check(rec: Recording, flights: list, first: int, tsig: float, apply: bool):
@@ -295,6 +397,7 @@ def _f(x) -> float | None:
 
 def flight_row(mf: MeasuredFlight) -> dict:
     """One flat row per flight (flights.csv and the JSON's flight list)."""
+    from host.flight.spin import METHODS
     fr = mf.release
     s = fr.spin
     row: dict[str, object] = {
@@ -338,6 +441,7 @@ def flight_row(mf: MeasuredFlight) -> dict:
 def simulate_flight(mf: MeasuredFlight, speed_mps: float, launch_angle_rad: float,
                     pitch_rad: float, roll_rad: float = 0.0, model: str = "rigid") -> dict:
     """Simulate one flight with its measured spin; predicted against measured flight time."""
+    from host.flight.release import to_release_state
     from host.sim import simulate
     fr = mf.release
     out = {"index": mf.number, "model": model, "measured_time_s": _f(fr.duration_s)}
@@ -361,7 +465,17 @@ def simulate_flight(mf: MeasuredFlight, speed_mps: float, launch_angle_rad: floa
 def document(res: IngestResult, simulations: list | None = None) -> dict:
     """The JSON document of ``host ingest --json`` and flights.json."""
     summ = {k: (_f(v) if isinstance(v, float) else v) for k, v in res.summary.items()}
-    doc = {"card": summ, "flights": [flight_row(mf) for mf in res.flights]}
+    if "files" in res.summary:       # several files (merge): each flight names its own
+        summ["files"] = [{k: (_f(v) if isinstance(v, float) else v) for k, v in f.items()}
+                         for f in res.summary["files"]]
+        rows = []
+        for mf in res.flights:
+            row = flight_row(mf)
+            rows.append({"index": row["index"], "source": res.recordings[mf.recording].source,
+                         **row})
+    else:
+        rows = [flight_row(mf) for mf in res.flights]
+    doc = {"card": summ, "flights": rows}
     if simulations is not None:
         doc["simulations"] = simulations
     return doc

@@ -17,7 +17,7 @@ import sys
 
 from host.atomic import OutputError, check_dir_target
 from host.card.csvoptions import csv_help_text
-from host.commands._common import bounded, error, finite, key_value
+from host.commands._common import bounded, error, finite, int_range, key_value
 from host.flight.spin import DEFAULT_INERTIA_RATIO, DEFAULT_INERTIA_RATIO_SIGMA
 from host.ingest import (
     IngestError,
@@ -25,6 +25,7 @@ from host.ingest import (
     csv_options_from_strings,
     document,
     ingest,
+    ingest_files,
     simulate_flight,
 )
 from host.jsonout import json_stdout_guard
@@ -54,7 +55,12 @@ def _ratio(s: str) -> float:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("card", metavar="CARD", help="card file (LOGnnnnn.TXT) or CSV log")
+    p.add_argument("card", metavar="CARD", nargs="+",
+                   help="card file (LOGnnnnn.TXT) or CSV log; several: one table, flights "
+                        "numbered over all")
+    p.add_argument("--jobs", metavar="N", type=int_range(0, 512), default=1,
+                   help="read files and measure flights in N processes (0: one per CPU; "
+                        "default 1); the results are the same")
     p.add_argument("-o", "--outdir", metavar="OUTDIR",
                    help="write flights.csv, flights.json, per-flight samples and plots here")
     p.add_argument("--json", action="store_true",
@@ -149,14 +155,20 @@ def run(args: argparse.Namespace) -> int:
         except OutputError as exc:
             return error(NAME, str(exc), 1)
     progress = progress_printer(args.card, quiet=bool(getattr(args, "quiet", False)))
+    if args.jobs == 0:
+        from host.ingest_jobs import cpu_jobs
+        args.jobs = cpu_jobs()
+    jobs = args.jobs
     try:
-        res = ingest(args.card, opts, progress=progress)
+        res = (ingest(args.card[0], opts, progress=progress, jobs=jobs) if len(args.card) == 1
+               else ingest_files(args.card, opts, progress=progress, jobs=jobs))
     except IngestError as exc:
         return error(NAME, str(exc), 1)
     print_issues(res.issues)
-    for rc in res.summary.get("rate_check", []):
-        if rc["mismatch"]:
-            print(f"{args.card}: warning: {rc['message']}", file=sys.stderr)
+    for summ in res.summary.get("files", [res.summary]):
+        for rc in summ.get("rate_check", []):
+            if rc["mismatch"]:
+                print(f"{summ['source']}: warning: {rc['message']}", file=sys.stderr)
     sims = None
     if args.speed is not None:
         sims = [simulate_flight(mf, args.speed, math.radians(args.launch_angle),

@@ -18,7 +18,9 @@ everything else to 6 significant digits; the document carries
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
+import math
 import os
 from collections.abc import Callable
 
@@ -45,12 +47,16 @@ FIRST_COLUMNS = ("index", "session", "release_s", "catch_s", "duration_s", "star
 SIGNIFICANT = 6
 
 
+def _is_time(key: str) -> bool:
+    return key.endswith("_s") and not key.endswith(("_rad_s", "_1_s"))
+
+
 def _round_value(key: str, v):
     if isinstance(v, bool) or not isinstance(v, float):
         return v
-    if not np.isfinite(v):
+    if not math.isfinite(v):
         return v
-    if key.endswith("_s") and not key.endswith(("_rad_s", "_1_s")):
+    if _is_time(key):
         return round(v, 6)              # a time: the card clock counts microseconds
     return float(f"{v:.{SIGNIFICANT}g}")
 
@@ -61,7 +67,9 @@ def rounded(obj, key: str = ""):
     other floats to SIGNIFICANT digits. Removes float noise such as
     14.837074000000001."""
     if isinstance(obj, dict):
-        return {k: rounded(v, str(k)) for k, v in obj.items()}
+        return {k: (_round_value(k, v) if isinstance(v, float) else
+                    rounded(v, str(k)) if isinstance(v, dict | list | tuple) else v)
+                for k, v in obj.items()}
     if isinstance(obj, list | tuple):
         return [rounded(v, key) for v in obj]
     return _round_value(key, obj)
@@ -101,6 +109,48 @@ def sample_table(rec: Recording, mf: MeasuredFlight) -> dict:
     return cols
 
 
+def json_text(doc: dict) -> str:
+    """``json.dumps(doc, indent=1, allow_nan=False)``, the same text, made faster: the
+    rows of ``doc["flights"]`` (flat dicts of numbers and strings) go through json's C
+    encoder (its item separator carries the indentation), the rest as json does it."""
+    items = []
+    for k, v in doc.items():
+        if k == "flights" and isinstance(v, list) and v:
+            text = "[\n" + ",\n".join(f"  {_row_json(r)}" for r in v) + "\n ]"
+        else:
+            text = json.dumps(v, indent=1, allow_nan=False).replace("\n", "\n ")
+        items.append(f" {json.dumps(k)}: {text}")
+    return "{\n" + ",\n".join(items) + "\n}" if items else "{}"
+
+
+def _row_json(row) -> str:
+    """One flight row as ``json.dumps`` with indent 1 prints it at depth 2."""
+    if not isinstance(row, dict) or not row or any(isinstance(v, dict | list | tuple)
+                                                   for v in row.values()):
+        return json.dumps(row, indent=1, allow_nan=False).replace("\n", "\n  ")
+    inner = json.dumps(row, separators=(",\n   ", ": "), allow_nan=False)
+    return "{\n   " + inner[1:-1] + "\n  }"
+
+
+def samples_csv(cols: dict) -> str:
+    """``pandas.DataFrame(cols).to_csv(index=False, float_format="%.9g")``, the same
+    text, without pandas: a header of the names, then a line per sample; floats as
+    %.9g (NaN empty), integers as they are."""
+    names = list(cols)
+    arrays = [np.asarray(cols[k]) for k in names]
+    floats = [a.dtype.kind == "f" for a in arrays]
+    lines = [",".join(names)]
+    if any(f and np.isnan(a).any() for a, f in zip(arrays, floats, strict=True)):
+        # %-formatting, as pandas' float_format does it
+        text = [["" if v != v else "%.9g" % v for v in a.tolist()] if f  # noqa: UP031
+                else [str(v) for v in a.tolist()] for a, f in zip(arrays, floats, strict=True)]
+        lines += [",".join(r) for r in zip(*text, strict=True)]
+    else:
+        fmt = ",".join("%.9g" if f else "%d" for f in floats)
+        lines += [fmt % r for r in zip(*(a.tolist() for a in arrays), strict=True)]
+    return "\n".join(lines) + "\n"
+
+
 def _write_summary(doc: dict, outdir: str) -> list[str]:
     """flights.csv (the document's flight rows, empty for missing) and flights.json."""
     doc = versioned(doc)
@@ -113,7 +163,7 @@ def _write_summary(doc: dict, outdir: str) -> list[str]:
             w.writerow({k: ("" if v is None else v) for k, v in r.items()})
     jpath = os.path.join(outdir, "flights.json")
     with open(jpath, "w") as f:
-        json.dump(doc, f, indent=1, allow_nan=False)
+        f.write(json_text(doc))
     return [path, jpath]
 
 
@@ -133,24 +183,21 @@ def write_outputs(res: IngestResult, doc: dict, outdir: str, plots: bool = True,
 
 def _write_all(res: IngestResult, doc: dict, outdir: str, plots: bool,
                progress: Callable[[str], None] | None) -> list[str]:
-    import pandas as pd
     written = _write_summary(doc, outdir)
-    try:
-        import pyarrow  # noqa: F401
-        parquet = True
-    except ImportError:
-        parquet = False
+    parquet = importlib.util.find_spec("pyarrow") is not None
+    if parquet:
+        import pandas as pd
     if plots:
         from host.report.plots import plot_flight
     for k, mf in enumerate(res.flights):
         rec = res.recordings[mf.recording]
-        df = pd.DataFrame(sample_table(rec, mf))
         stem = os.path.join(outdir, f"flight_{mf.number:03d}")
         if parquet:
-            df.to_parquet(stem + ".parquet", index=False)
+            pd.DataFrame(sample_table(rec, mf)).to_parquet(stem + ".parquet", index=False)
             written.append(stem + ".parquet")
         else:
-            df.to_csv(stem + ".csv", index=False, float_format="%.9g")
+            with open(stem + ".csv", "w", newline="") as f:
+                f.write(samples_csv(sample_table(rec, mf)))
             written.append(stem + ".csv")
         if plots:
             written.append(plot_flight(rec, mf.release, stem + ".png",

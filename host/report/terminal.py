@@ -9,7 +9,6 @@ by default) and returns nothing.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -53,13 +52,18 @@ def print_issues(issues: list, out: TextIO | None = None) -> None:
             print(str(issue), file=out)
 
 
-def progress_printer(path: str, quiet: bool = False) -> Callable[[str], None] | None:
-    """A function printing ``ingest: MESSAGE`` lines to stderr when ``path`` is larger
-    than PROGRESS_BYTES (and not ``quiet``), else None."""
-    try:
-        big = os.path.getsize(path) > PROGRESS_BYTES
-    except OSError:
-        big = False
+def progress_printer(path: str | list[str], quiet: bool = False
+                     ) -> Callable[[str], None] | None:
+    """A function printing ``ingest: MESSAGE`` lines to stderr when ``path`` (or the
+    files of a list, together) is larger than PROGRESS_BYTES (and not ``quiet``), else
+    None."""
+    size = 0
+    for p in [path] if isinstance(path, str) else path:
+        try:
+            size += os.path.getsize(p)
+        except OSError:
+            pass
+    big = size > PROGRESS_BYTES
     return ((lambda msg: print(f"ingest: {msg}", file=sys.stderr, flush=True))
             if big and not quiet else None)
 
@@ -67,10 +71,9 @@ def progress_printer(path: str, quiet: bool = False) -> Callable[[str], None] | 
 def print_json(doc: dict, out: TextIO | None = None) -> None:
     """``doc`` as indented JSON (no NaN: ``host.ingest.document`` made them null), and a
     newline; with ``schema_version`` and rounded as flights.json (``output.versioned``)."""
-    from host.report.output import versioned
+    from host.report.output import json_text, versioned
     out = out or json_stream()       # the real stdout under host.jsonout's guard
-    json.dump(versioned(doc), out, indent=1, allow_nan=False)
-    out.write("\n")
+    out.write(json_text(versioned(doc)) + "\n")
 
 
 def _cells(r: dict) -> list[str]:
@@ -108,10 +111,10 @@ def print_table(res: IngestResult, sims: list | None = None, out: TextIO | None 
     """The card summary line, then one row per flight (with ``sims``: predicted/measured
     time) under a line of names and one of units, then the LEGEND."""
     out = out or sys.stdout
-    s = res.summary
-    print(f"{s['source']}: {s['kind']}, {s['sessions']} session(s), {s['samples']} samples, "
-          f"median rate {_num(s['median_rate_hz'], '{:.1f}')} Hz, {s['gaps']} gap(s), "
-          f"{s['warnings']} warning(s), {s['flights']} flight(s)", file=out)
+    for s in res.summary.get("files", [res.summary]):     # several files: a line each
+        print(f"{s['source']}: {s['kind']}, {s['sessions']} session(s), {s['samples']} samples, "
+              f"median rate {_num(s['median_rate_hz'], '{:.1f}')} Hz, {s['gaps']} gap(s), "
+              f"{s['warnings']} warning(s), {s['flights']} flight(s)", file=out)
     if not res.flights:
         print("no flights found", file=out)
         return

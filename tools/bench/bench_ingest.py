@@ -44,7 +44,7 @@ def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def make_card(path: Path, hours: float, rate_hz: float) -> dict:
+def make_card(path: Path, hours: float, rate_hz: float, hold_s: float = 600.0) -> dict:
     from host import cardwrite as cw
     from host.synth.generate import SynthConfig, synthesize
     res = synthesize(SynthConfig(seed=7, n_throws=6, rate_hz=rate_hz, power_cut=False,
@@ -55,7 +55,7 @@ def make_card(path: Path, hours: float, rate_hz: float) -> dict:
     dt_us = round(1e6 / rate_hz)
     n_active = raw.shape[0]
     quiet = raw[: int(5 * rate_hz)]                       # the session's first hold
-    n_quiet = int(600 * rate_hz)
+    n_quiet = int(hold_s * rate_hz)
     quiet = np.tile(quiet, (n_quiet // quiet.shape[0] + 1, 1))[:n_quiet]
     block = np.vstack([raw, quiet])
     n_total = int(hours * 3600 * rate_hz)

@@ -1,0 +1,146 @@
+#!/usr/bin/env python3
+"""cProfile of ``host ingest CARD --json --no-plots [-o DIR]``, per flight.
+
+The command's modules (and pandas, which ``-o`` uses) are imported first, so
+the table is the run, not the start-up; start-up is timed separately, in a
+fresh interpreter (``host ingest --bogus``: the usage error, which loads the
+command but no card). Prints the top ``--top`` functions by cumulative time
+with their time per flight (ms), and the wall and CPU time of the run
+without the profiler.
+
+    python tools/bench/profile_ingest.py CARD [--outdir DIR] [--top 15] [--jobs N]
+
+Reconstruction stays off: the flag that turns it off is passed when this
+``host ingest`` has one (``--no-reconstruct``), else nothing (it is opt-in).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import cProfile
+import io
+import os
+import pstats
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+
+def ingest_argv(card: str, outdir: str | None, jobs: int | None = None) -> list[str]:
+    """``host ingest`` arguments: JSON, no plots, reconstruction off (whichever way this
+    version of the command spells it)."""
+    from host.cli import build_parser
+    parser = build_parser("ingest")
+    sub = next(a for a in parser._actions if a.dest == "command")
+    opts = sub.choices["ingest"]._option_string_actions     # type: ignore[attr-defined]
+    argv = ["-q", "ingest", card, "--json", "--no-plots"]
+    if "--no-reconstruct" in opts:
+        argv.append("--no-reconstruct")
+    if outdir:
+        argv += ["-o", outdir]
+    if jobs is not None and "--jobs" in opts:
+        argv += ["--jobs", str(jobs)]
+    return argv
+
+
+def startup_seconds(repeat: int = 3) -> list[float]:
+    """Wall time of ``host ingest --bogus`` (a usage error) in fresh interpreters."""
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "host", "ingest", "--bogus"], cwd=ROOT,
+                       capture_output=True, check=False)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _run(argv: list[str]) -> tuple[int, str]:
+    from host.cli import main
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(argv)
+    return code, buf.getvalue()
+
+
+def _fresh(outdir: str | None) -> None:
+    if outdir and os.path.exists(outdir):
+        shutil.rmtree(outdir)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("card")
+    ap.add_argument("--outdir", help="also write the files (-o); default: a temporary directory")
+    ap.add_argument("--no-files", action="store_true", help="no -o at all")
+    ap.add_argument("--top", type=int, default=15)
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--no-profile", action="store_true", help="time the run only")
+    a = ap.parse_args()
+
+    start = startup_seconds()
+    print(f"start-up (host ingest --bogus, fresh interpreter, 3 runs): "
+          f"{', '.join(f'{s:.2f}' for s in start)} s")
+    tmp = None
+    outdir = None
+    if not a.no_files:
+        tmp = tempfile.TemporaryDirectory()
+        outdir = a.outdir or os.path.join(tmp.name, "out")
+    argv = ingest_argv(a.card, outdir, a.jobs)
+    print("argv:", " ".join(argv))
+    import json
+
+    import pandas  # noqa: F401  (-o imports it; not the run's cost)
+
+    import host.commands.ingest
+    import host.ingest  # noqa: F401
+
+    _fresh(outdir)
+    w0, c0 = time.perf_counter(), time.process_time()
+    code, out = _run(argv)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    n = len(json.loads(out)["flights"]) if code == 0 else 0
+    print(f"run without profiler: exit {code}, {n} flights, wall {wall:.2f} s, "
+          f"CPU (this process) {cpu:.2f} s, {1000 * wall / max(n, 1):.1f} ms wall per flight, "
+          f"{1000 * cpu / max(n, 1):.1f} ms CPU per flight; load {os.getloadavg()[0]:.2f}")
+    if code != 0:
+        print("the run failed; nothing to profile")
+        return 1
+    if a.no_profile:
+        return 0
+    _fresh(outdir)
+    prof = cProfile.Profile(time.process_time)     # CPU time: the machine is shared
+    prof.enable()
+    code, out = _run(argv)
+    prof.disable()
+    st = pstats.Stats(prof)
+    total = st.total_tt               # type: ignore[attr-defined]
+    rows = sorted(st.stats.items(), key=lambda kv: -kv[1][3])  # type: ignore[attr-defined]
+    print(f"\nprofiled: {total:.2f} s, {1000 * total / max(n, 1):.1f} ms per flight "
+          f"(CPU, profiler overhead included)")
+    print("| function | calls per flight | cumulative CPU ms per flight | share |")
+    print("|---|---|---|---|")
+    shown = 0
+    for (fn, line, name), (_cc, nc, _tt, ct, _callers) in rows:
+        if name.startswith("<") or "importlib" in fn or fn == "~":
+            continue
+        short = fn.replace(str(ROOT) + "/", "")
+        short = short.split("site-packages/")[-1]
+        print(f"| {short}:{line}({name}) | {nc / max(n, 1):.1f} | {1000 * ct / max(n, 1):.2f} | "
+              f"{100 * ct / total:.0f} % |")
+        shown += 1
+        if shown >= a.top:
+            break
+    if tmp is not None:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
