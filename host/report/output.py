@@ -39,8 +39,9 @@ OWNED = ("flights.csv", "flights.json", "flight_[0-9][0-9][0-9]*.csv",
          "flight_[0-9][0-9][0-9]*.parquet", "flight_[0-9][0-9][0-9]*.png")
 
 #: flights.csv's first columns: the flight's events, then its stretch of samples
-FIRST_COLUMNS = ("index", "session", "release_s", "catch_s", "duration_s", "start_s", "end_s",
-                 "start", "stop")
+#: (``source``, the file, only when several were ingested together)
+FIRST_COLUMNS = ("index", "source", "session", "release_s", "catch_s", "duration_s", "start_s",
+                 "end_s", "start", "stop")
 
 #: significant digits of numbers that are not times (an estimate's sigma is
 #: never below 1e-5 of its value)

@@ -10,8 +10,7 @@ without the profiler.
 
     python tools/bench/profile_ingest.py CARD [--outdir DIR] [--top 15] [--jobs N]
 
-Reconstruction stays off: the flag that turns it off is passed when this
-``host ingest`` has one (``--no-reconstruct``), else nothing (it is opt-in).
+Reconstruction stays off (``bench_ingest.ingest_argv``).
 """
 
 from __future__ import annotations
@@ -31,23 +30,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-
-def ingest_argv(card: str, outdir: str | None, jobs: int | None = None) -> list[str]:
-    """``host ingest`` arguments: JSON, no plots, reconstruction off (whichever way this
-    version of the command spells it)."""
-    from host.cli import build_parser
-    parser = build_parser("ingest")
-    sub = next(a for a in parser._actions if a.dest == "command")
-    opts = sub.choices["ingest"]._option_string_actions     # type: ignore[attr-defined]
-    argv = ["-q", "ingest", card, "--json", "--no-plots"]
-    if "--no-reconstruct" in opts:
-        argv.append("--no-reconstruct")
-    if outdir:
-        argv += ["-o", outdir]
-    if jobs is not None and "--jobs" in opts:
-        argv += ["--jobs", str(jobs)]
-    return argv
+from bench_ingest import ingest_argv  # noqa: E402
 
 
 def startup_seconds(repeat: int = 3) -> list[float]:
@@ -92,7 +77,7 @@ def main() -> int:
     if not a.no_files:
         tmp = tempfile.TemporaryDirectory()
         outdir = a.outdir or os.path.join(tmp.name, "out")
-    argv = ingest_argv(a.card, outdir, a.jobs)
+    argv = ingest_argv([a.card], outdir, a.jobs)
     print("argv:", " ".join(argv))
     import json
 
