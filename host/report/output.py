@@ -124,10 +124,13 @@ def json_text(doc: dict) -> str:
     return "{\n" + ",\n".join(items) + "\n}" if items else "{}"
 
 
+_SCALARS = frozenset((int, float, str, bool, type(None)))
+
+
 def _row_json(row) -> str:
     """One flight row as ``json.dumps`` with indent 1 prints it at depth 2."""
-    if not isinstance(row, dict) or not row or any(isinstance(v, dict | list | tuple)
-                                                   for v in row.values()):
+    if not isinstance(row, dict) or not row or not all(type(v) in _SCALARS
+                                                       for v in row.values()):
         return json.dumps(row, indent=1, allow_nan=False).replace("\n", "\n  ")
     inner = json.dumps(row, separators=(",\n   ", ": "), allow_nan=False)
     return "{\n   " + inner[1:-1] + "\n  }"

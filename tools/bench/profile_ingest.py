@@ -35,14 +35,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ingest import ingest_argv  # noqa: E402
 
 
-def startup_seconds(repeat: int = 3) -> list[float]:
-    """Wall time of ``host ingest --bogus`` (a usage error) in fresh interpreters."""
+def startup_seconds(repeat: int = 3) -> list[tuple[float, float]]:
+    """(wall, CPU) seconds of ``host ingest --bogus`` (a usage error) in fresh interpreters."""
+    import resource
     out = []
     for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "host", "ingest", "--bogus"], cwd=ROOT,
                        capture_output=True, check=False)
-        out.append(time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        out.append((wall, cpu))
     return out
 
 
@@ -70,8 +75,9 @@ def main() -> int:
     a = ap.parse_args()
 
     start = startup_seconds()
-    print(f"start-up (host ingest --bogus, fresh interpreter, 3 runs): "
-          f"{', '.join(f'{s:.2f}' for s in start)} s")
+    print(f"start-up (host ingest --bogus, fresh interpreter, 3 runs): wall "
+          f"{', '.join(f'{w:.2f}' for w, _ in start)} s, CPU "
+          f"{', '.join(f'{c:.2f}' for _, c in start)} s; load {os.getloadavg()[0]:.2f}")
     tmp = None
     outdir = None
     if not a.no_files:
