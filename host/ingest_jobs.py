@@ -13,6 +13,9 @@ result taken in the order of the input, so the outcome is the serial one
    recordings (copy-on-write; nothing is sent but the chunk's numbers) and
    send back the FlightReleases.
 
+Log messages of a worker (an estimator's warning) are kept with its result
+and emitted by the parent in input order, so stderr is the serial run's too.
+
 Ctrl-C: the workers ignore SIGINT (they are forked with it held off, see
 ``host.atomic.interrupts_deferred``); the parent gets the KeyboardInterrupt,
 ends the workers and re-raises it, so the command prints its one line and
@@ -28,6 +31,7 @@ serially in this process.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import multiprocessing
 import os
@@ -112,14 +116,54 @@ def _result(fut: Future, path: str):
                           "memory?)") from None
 
 
-def _prepare_task(path: str) -> Prepared:
+class _Records(logging.Handler):
+    """Keeps a worker's log records (made picklable) for the parent to emit in order."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.exc_info:
+            record.exc_text = logging.Formatter().formatException(record.exc_info)
+        record.msg, record.args, record.exc_info = record.getMessage(), None, None
+        self.records.append(record)
+
+
+def _logged(fn, *args) -> tuple:
+    """``fn(*args)`` and the log records it made (instead of the worker writing them to
+    stderr at its own moment: the parent emits them in input order, as one process would)."""
+    root = logging.getLogger()
+    keep = _Records()
+    old = root.handlers[:]
+    root.handlers = [keep]
+    try:
+        return fn(*args), keep.records
+    finally:
+        root.handlers = old
+
+
+def _replay(records: list) -> None:
+    for rec in records:
+        logging.getLogger(rec.name).handle(rec)
+
+
+def _prepare(path: str) -> Prepared:
     return prepare(path, _STATE["opts"])
 
 
-def _measure_task(fi: int, ri: int, k0: int, k1: int) -> list:
+def _prepare_task(path: str) -> tuple:
+    return _logged(_prepare, path)
+
+
+def _measure(fi: int, ri: int, k0: int, k1: int) -> list:
     prep = _STATE["preps"][fi]
     return measure_segments(prep.recordings[ri], prep.segments[ri][k0:k1], _STATE["opts"],
                             prep.time_sigma_rel)
+
+
+def _measure_task(fi: int, ri: int, k0: int, k1: int) -> tuple:
+    return _logged(_measure, fi, ri, k0, k1)
 
 
 def _chunk(n_flights: int, jobs: int) -> int:
@@ -152,7 +196,9 @@ def measure_pooled(preps: list[Prepared], opts: IngestOptions, jobs: int,
         for (fi, ri, _k0, _k1), fut in zip(tasks, futs, strict=True):
             p = preps[fi]
             done = out[fi][ri]
-            done += _result(fut, p.path)
+            releases, records = _result(fut, p.path)
+            _replay(records)
+            done += releases
             segs = p.segments[ri]
             lead = f"{p.path}: " if prefix else ""
             session = p.recordings[ri].session
@@ -190,7 +236,8 @@ def ingest_pooled(paths: list[str], opts: IngestOptions, jobs: int,
     with _pool(min(jobs, len(paths)), {"opts": opts}) as submit:
         futs = [submit(_prepare_task, p) for p in paths]
         for path, fut in zip(paths, futs, strict=True):
-            prep = _result(fut, path)
+            prep, records = _result(fut, path)
+            _replay(records)
             say(f"{path}: read {sum(r.n for r in prep.recordings)} samples in "
                 f"{len(prep.recordings)} session(s)")
             preps.append(prep)

@@ -184,6 +184,33 @@ def test_worker_bug_is_one_line_and_a_killed_worker_names_the_file(cards, capsys
     assert f"{cards['multi']}: a worker process ended abruptly" in err
 
 
+def test_worker_warnings_come_in_input_order(cards, capsys, caplog, monkeypatch):
+    """An estimator's warning, logged inside a worker, reaches the log in the order one
+    process would have logged it."""
+    import logging
+
+    import host.flight.release as release
+    real = release.estimate_wobble
+
+    def flaky(win, **kw):
+        if win.n and int(win.t_s[0] * 10) % 3 == 0:
+            raise ValueError(f"test failure at {win.t_s[0]:.3f}")
+        return real(win, **kw)
+
+    monkeypatch.setattr(release, "estimate_wobble", flaky)   # the forked workers inherit it
+    got = {}
+    for jobs in ("1", "2"):
+        caplog.clear()
+        with caplog.at_level(logging.WARNING):
+            code, out, err = _run(["ingest", str(EXAMPLE), str(cards["multi"]), "--json",
+                                   "--jobs", jobs], capsys)
+        assert code == 0, err
+        got[jobs] = (out, [r.getMessage() for r in caplog.records
+                           if "wobble estimation failed" in r.getMessage()])
+    assert len(got["1"][1]) >= 3
+    assert got["2"] == got["1"]
+
+
 @pytest.mark.parametrize("value, needle", [("-1", "--jobs"), ("x", "--jobs"),
                                            ("513", "--jobs")])
 def test_jobs_usage_errors(value, needle, capsys):
