@@ -69,6 +69,20 @@ EXAMPLES = {
 }
 
 
+#: commands whose numerical work is many small fits: numpy's OpenBLAS on one thread
+#: (its idle threads spin between the small calls: `host ingest` of the example card
+#: took 1.2-1.4 s CPU with one thread and 2.0 s with the default, same results), and
+#: ``ingest --jobs`` workers do not compete with each other's BLAS threads
+SINGLE_THREADED_BLAS = ("ingest",)
+
+
+def _single_threaded_blas() -> None:
+    """OPENBLAS_NUM_THREADS=1 unless the user set it; only before numpy is loaded (the
+    library reads it then), so an in-process caller that already has numpy keeps its own."""
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def _interrupted_early(_signum, _frame) -> None:
     """SIGINT while the command is being imported or parsed: nothing is written
     yet, so leave at once with one line (no KeyboardInterrupt traceback from
@@ -225,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         first = next((w for w in words if not w.startswith("-")), None)
         command = first if first in COMMANDS else None
+        if console and command in SINGLE_THREADED_BLAS:
+            _single_threaded_blas()
         try:
             parser = build_parser(command)
             args = parser.parse_args(words)
