@@ -1,9 +1,10 @@
-"""``host ingest CARD``: every flight of a card (or CSV log) with its spin, wobble and release.
+"""``host ingest CARD...``: every flight of a card (or CSV log) with its spin, wobble and release.
 
-Argument parsing and one call of ``host.ingest.ingest``; what is printed and
+Argument parsing and one call of ``host.ingest.ingest`` (``ingest_files`` for
+several files; ``--jobs``: ``host.ingest_jobs``); what is printed and
 written is ``host.report`` (terminal, output, plots).
 
-Over the ~150-line guide for command modules (185 lines) because ingest has the
+Over the ~150-line guide for command modules (205 lines) because ingest has the
 most options of any command (card, CSV import, spin, release, simulation and
 reconstruction groups) and checks their ranges and combinations before the card
 is read; the parsing is all that is here.
@@ -155,10 +156,10 @@ def run(args: argparse.Namespace) -> int:
         except OutputError as exc:
             return error(NAME, str(exc), 1)
     progress = progress_printer(args.card, quiet=bool(getattr(args, "quiet", False)))
-    if args.jobs == 0:
-        from host.ingest_jobs import cpu_jobs
-        args.jobs = cpu_jobs()
     jobs = args.jobs
+    if jobs == 0:
+        from host.ingest_jobs import cpu_jobs
+        jobs = cpu_jobs()
     try:
         res = (ingest(args.card[0], opts, progress=progress, jobs=jobs) if len(args.card) == 1
                else ingest_files(args.card, opts, progress=progress, jobs=jobs))

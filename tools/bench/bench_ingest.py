@@ -155,7 +155,10 @@ def step_cli(outdir: str, jobs: str, *cards: str) -> dict:
 
 def _child(step: str, *args: str) -> dict:
     cmd = [sys.executable, __file__, "--step", step, *args]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    env = dict(os.environ)
+    if step == "cli":       # as the `host ingest` command sets it (host.cli), numpy not loaded
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

@@ -15,11 +15,15 @@ Reconstruction stays off (``bench_ingest.ingest_argv``).
 
 from __future__ import annotations
 
+import os
+
+# as the `host ingest` command does before numpy is loaded (host.cli), unless set
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import contextlib
 import cProfile
 import io
-import os
 import pstats
 import shutil
 import subprocess
