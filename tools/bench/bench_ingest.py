@@ -29,14 +29,23 @@ directories of the two are compared byte for byte.
     python tools/bench/bench_ingest.py [--hours 24] [--rate 40] [--keep DIR]
     python tools/bench/bench_ingest.py --flights 4500 --keep /tmp/ingest4500
     python tools/bench/bench_ingest.py --jobs-files 4 --flights 120 --jobs 2 --rounds 2
+    python tools/bench/bench_ingest.py --jobs-library CARD... --jobs 2 --rounds 4
+
+``--jobs-library CARD...``: the same comparison through the library
+(``host.ingest.ingest_files``), alternating in this one process, no files
+written: what the pool gains on the measuring itself.
 """
 
 from __future__ import annotations
 
+import os
+
+# every step with numpy's OpenBLAS on one thread, as `host ingest` runs (host.cli), unless set
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import filecmp
 import json
-import os
 import resource
 import subprocess
 import sys
@@ -213,6 +222,33 @@ def jobs_compare(d: Path, a: argparse.Namespace) -> int:
     return 0
 
 
+def jobs_library(cards: list[str], jobs: int, rounds: int) -> int:
+    """host.ingest.ingest_files(CARDS) with jobs=1 and jobs=N alternately in this process
+    (no files written, no interpreter start-up): wall and CPU (this process and its
+    workers) of each, the ratio of each pair, the documents compared."""
+    from host.ingest import document, ingest_files
+    ingest_files(cards[:1])                                 # imports, caches
+    ratios = []
+    print(f"{len(cards)} file(s): {' '.join(cards)}; load {_load()}; {os.cpu_count()} CPUs")
+    for r in range(rounds):
+        got = {}
+        for j in ((1, jobs) if r % 2 == 0 else (jobs, 1)):
+            w0, c0 = time.perf_counter(), _cpu_s()
+            res = ingest_files(cards, jobs=j)
+            got[j] = (time.perf_counter() - w0, _cpu_s() - c0, document(res))
+            print(f"  round {r + 1} jobs={j}: wall {got[j][0]:.2f} s, CPU {got[j][1]:.2f} s, "
+                  f"{len(res.flights)} flights, load {_load()}")
+        same = got[1][2] == got[jobs][2]
+        ratios.append(got[1][0] / got[jobs][0])
+        print(f"  round {r + 1}: speed-up (wall) {ratios[-1]:.2f}, CPU jobs={jobs} / jobs=1 "
+              f"{got[jobs][1] / got[1][1]:.2f}; documents {'identical' if same else 'DIFFER'}")
+        if not same:
+            return 1
+    print(f"speed-up median {float(np.median(ratios)):.2f} (rounds: "
+          f"{', '.join(f'{x:.2f}' for x in ratios)})")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=24.0)
@@ -226,6 +262,9 @@ def main() -> int:
                     help="compare --jobs 1 and --jobs N on K cards instead")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--jobs-library", nargs="+", metavar="CARD",
+                    help="compare jobs=1 and jobs=N of host.ingest.ingest_files on these "
+                         "cards in this process instead")
     ap.add_argument("--step", help=argparse.SUPPRESS)
     ap.add_argument("rest", nargs="*", help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -239,6 +278,8 @@ def main() -> int:
         print(json.dumps(r))
         return 0
 
+    if a.jobs_library:
+        return jobs_library(a.jobs_library, a.jobs, a.rounds)
     tmp = tempfile.TemporaryDirectory() if not a.keep else None
     d = Path(a.keep or tmp.name)           # type: ignore[union-attr]
     d.mkdir(parents=True, exist_ok=True)
