@@ -24,7 +24,9 @@ reconstruction is opt-in).
 (different seeds), ``host ingest CARD1..CARDK -o DIR --no-plots --json`` with
 --jobs 1 and --jobs N in interleaved fresh subprocesses (1, N, N, 1, ...,
 ``--rounds`` pairs), the speed-up of each pair (wall) and the load; the output
-directories of the two are compared byte for byte.
+directories of the two are compared byte for byte. Both comparisons print a
+machine check first (pure-Python work serial against one per process): on a
+shared machine it says how much any pool could gain at that moment.
 
     python tools/bench/bench_ingest.py [--hours 24] [--rate 40] [--keep DIR]
     python tools/bench/bench_ingest.py --flights 4500 --keep /tmp/ingest4500
@@ -183,6 +185,30 @@ def _same_tree(a: Path, b: Path) -> bool:
     return not mismatch and not errors
 
 
+def _burn(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i
+    return s
+
+
+def machine_parallelism(jobs: int, n: int = 10_000_000) -> float:
+    """What ``jobs`` processes can gain here at all: ``jobs`` units of pure-Python work one
+    after the other against one per process of a forked pool (wall ratio; ~jobs on an idle
+    machine with that many cores, ~1 when the scheduler gives this session one core's share)."""
+    import multiprocessing
+    t0 = time.perf_counter()
+    for _ in range(jobs):
+        _burn(n)
+    t1 = time.perf_counter()
+    with multiprocessing.get_context("fork").Pool(jobs) as pool:
+        pool.map(_burn, [n] * jobs)
+    ratio = (t1 - t0) / (time.perf_counter() - t1)
+    print(f"machine check: {jobs} units of pure-Python work, serial / {jobs} processes = "
+          f"{ratio:.2f} (load {_load()})")
+    return ratio
+
+
 def jobs_compare(d: Path, a: argparse.Namespace) -> int:
     """--jobs 1 against --jobs N on several cards, interleaved pairs."""
     flights = a.flights or 120
@@ -195,6 +221,7 @@ def jobs_compare(d: Path, a: argparse.Namespace) -> int:
         cards.append(str(card))
     print(f"{a.jobs_files} cards of about {flights} flights ({time.perf_counter() - t0:.1f} s "
           f"to write or find); load {_load()}; {os.cpu_count()} CPUs")
+    machine_parallelism(a.jobs)
     ratios, cpu = [], []
     for r in range(a.rounds):
         order = (1, a.jobs) if r % 2 == 0 else (a.jobs, 1)
@@ -228,6 +255,7 @@ def jobs_library(cards: list[str], jobs: int, rounds: int) -> int:
     workers) of each, the ratio of each pair, the documents compared."""
     from host.ingest import document, ingest_files
     ingest_files(cards[:1])                                 # imports, caches
+    machine_parallelism(jobs)
     ratios = []
     print(f"{len(cards)} file(s): {' '.join(cards)}; load {_load()}; {os.cpu_count()} CPUs")
     for r in range(rounds):
@@ -246,6 +274,7 @@ def jobs_library(cards: list[str], jobs: int, rounds: int) -> int:
             return 1
     print(f"speed-up median {float(np.median(ratios)):.2f} (rounds: "
           f"{', '.join(f'{x:.2f}' for x in ratios)})")
+    machine_parallelism(jobs)
     return 0
 
 
