@@ -335,3 +335,19 @@ def test_json_text_is_json_dumps_indent_1():
         assert json_text(doc) == json.dumps(doc, indent=1, allow_nan=False)
     with pytest.raises(ValueError):
         json_text({"flights": [{"x": math.nan}]})
+
+
+@pytest.mark.parametrize("argv, preset, want", [
+    (["ingest", "--bogus"], None, "1"),                  # host ingest: one BLAS thread
+    (["ingest", "--bogus"], "3", "3"),                   # unless the user chose
+    (["simulate", "--bogus"], None, "None"),             # other commands: untouched
+])
+def test_host_ingest_sets_one_blas_thread_before_numpy(argv, preset, want):
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if preset is not None:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    code = ("import os, sys\nfrom host import cli\nsys.argv = ['host', *sys.argv[1:]]\n"
+            "rc = cli.main()\nprint(rc, os.environ.get('OPENBLAS_NUM_THREADS'))")
+    out = subprocess.run([sys.executable, "-c", code, *argv], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["2", want], out.stderr
