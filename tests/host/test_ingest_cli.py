@@ -176,7 +176,9 @@ def test_simulation_reports_predicted_against_measured(synth_card, capsys):
             continue
         assert s["spin_rad_s"] == pytest.approx(f["spin_release_rad_s"])
         assert 0.3 < s["predicted_time_s"] < 10
-        assert s["time_diff_s"] == pytest.approx(s["predicted_time_s"] - s["measured_time_s"])
+        # the JSON rounds each of the three to 1e-6 s on its own
+        assert s["time_diff_s"] == pytest.approx(s["predicted_time_s"] - s["measured_time_s"],
+                                                 abs=1.5e-6)
 
 
 def test_damaged_card_still_gives_its_flights(synth_card, tmp_path, capsys):

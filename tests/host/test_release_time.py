@@ -20,7 +20,7 @@ from host.flight.clip import with_plateau_clips
 from host.flight.release import gyro_bias, without_gyro_bias
 from host.flight.split import split_flights
 from host.synth import SensorModel
-from host.synth.generate import SynthConfig, make_truth
+from host.synth.generate import SynthConfig
 from host.synth.output import card_session
 from host.synth.sensor import make_schedule, measure
 from host.synth.session import build_session, plan_session
@@ -38,13 +38,12 @@ def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, se
     sched = make_schedule(cfg.power_up_s, sess.t_end_s, rate, rng, jitter_ms=cfg.jitter_ms,
                           drop_per_min=cfg.drop_per_min)
     samples = measure(sess.motion, sched, cfg.sensor, rng)
-    truth = make_truth(cfg, sess, samples, None)
     text = cw.card_text([card_session(samples, cfg.sensor, rate)])
     rec = read_card(io.BytesIO(text.encode())).sessions[0].to_recording()
     b = gyro_bias(rec)
     if b is not None:
         rec = without_gyro_bias(rec, b)
-    return with_plateau_clips(rec), truth["flights"]
+    return with_plateau_clips(rec), sess.flights
 
 
 @pytest.mark.parametrize(("rate", "seed", "clip"), [
@@ -58,7 +57,7 @@ def test_release_within_two_samples_when_the_taper_spans_many(rate, seed, clip):
     rec, truth = _card(rate, seed, ("slow", "backhand_long", "forehand"), 1.5, sensor)
     segs = split_flights(rec)
     assert len(segs) == len(truth)
-    err = np.array([(s.release_s - tf["release_t_s"]) * rate
+    err = np.array([(s.release_s - tf.release_t_s) * rate
                     for s, tf in zip(segs, truth, strict=True)])
     assert np.all(np.abs(err) <= 2.0), err
     assert float(np.median(np.abs(err))) <= 1.0, err
