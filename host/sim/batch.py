@@ -221,7 +221,7 @@ def _split(cols: dict, workers: int, kw: dict) -> BatchResult:
 
 def simulate_batch(releases: Sequence[ReleaseState] | dict, env: Environment | None = None,
                    disc: DiscParams | str | None = None, faithful: bool = False,
-                   dt_s: float = 0.02, tol: float | None = 1e-5,
+                   dt_s: float = 0.02, tol: float | None = 1e-6,
                    aero_on: bool = True, workers: int = 1,
                    engine: str = "auto") -> BatchResult:
     """Integrate every release until ground contact (or env.t_max_s).

@@ -3,7 +3,7 @@
 A fixed random set of releases (speed 8-25 m/s, launch -5..30 deg, pitch
 -10..40 deg, roll +-40 deg, spin +-100 rad/s, wobble +-5 rad/s, heading
 +-90 deg) goes through host.sim.batch.simulate_batch (default step control,
-tol 1e-5) for each disc, each N, each number of worker processes and each
+tol 1e-6) for each disc, each N, each number of worker processes and each
 engine (--engine: the compiled "c" and "numpy", side by side), every
 case in a fresh child process (warm-up, then best of --repeats); wall time and
 CPU time (the child's own plus its workers') are printed side by side, and the
@@ -103,7 +103,7 @@ def releases(n: int, seed: int = 2026):
 
 
 def run_child(root: str, disc: str, n: int, workers: int, repeats: int, seed: int = 2026,
-              dump: str = "", tol: float = 1e-5, engine: str | None = None) -> dict:
+              dump: str = "", tol: float = 1e-6, engine: str | None = None) -> dict:
     code = _CHILD.format(root=root, disc=disc, n=n, workers=workers, repeats=repeats,
                          seed=seed, dump=dump, tol=tol, engine=engine)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -244,8 +244,8 @@ def settings(args) -> None:
     ref = np.array([simulate_rigid(rels[i], disc=disc, rtol=1e-10,
                                    atol=1e-12).summary()["distance_m"] for i in pick])
     simulate_batch({k: v[:10] for k, v in cols.items()}, disc=disc)
-    for label, kw in [("step control tol 1e-5 (default)", dict(tol=1e-5)),
-                      ("step control tol 1e-6", dict(tol=1e-6)),
+    for label, kw in [("step control tol 1e-5", dict(tol=1e-5)),
+                      ("step control tol 1e-6 (default)", dict(tol=1e-6)),
                       ("fixed dt 0.01 s", dict(tol=None, dt_s=0.01)),
                       ("fixed dt 0.005 s", dict(tol=None, dt_s=0.005))]:
         best = cbest = math.inf
@@ -266,8 +266,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", default="1,2", help="processes (comma separated)")
     ap.add_argument("--disc", default=DISCS, help=f"discs (comma separated; default {DISCS})")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--tol", type=float, default=1e-5,
-                    help="the batch's step-control tolerance (default 1e-5, simulate_batch's)")
+    ap.add_argument("--tol", type=float, default=1e-6,
+                    help="the batch's step-control tolerance (default 1e-6, simulate_batch's)")
     ap.add_argument("--engine", default="c,numpy",
                     help="simulate_batch engines (comma separated; default c,numpy)")
     ap.add_argument("--baseline", metavar="REV", help="also run the host package of git REV")
