@@ -61,6 +61,12 @@ PHASE_FLOOR_RAD = 0.01
 SPIN_PRIOR_REL = 0.005
 #: the other sign of roll is reported as not excluded within this chi-square difference
 AMBIGUOUS_DCHI2 = 4.0
+#: the RK4 grid: at most MAX_STEP_S, and NUTATION_STEP_RAD of the nutation per step (RK4
+#: damps the nutation above ~2 rad per step and the spin then drifts)
+MAX_STEP_S = 0.025
+NUTATION_STEP_RAD = 1.8
+#: release columns whose simulations are kept
+CACHE_ROWS = 8
 #: forward-difference steps of the dynamic parameters
 _STEPS = np.array([0.02, math.radians(0.1), math.radians(0.1), math.radians(0.1), 0.05])
 _LO = np.array([3.0, math.radians(-30), math.radians(-40), math.radians(-75), -300.0,
@@ -151,7 +157,7 @@ class Grid:
 def make_grid(t_lo: np.ndarray, t_hi: np.ndarray, t_end_s: float, spin_rad_s: float,
               p: RigidParams) -> Grid:
     nut = p.izz_kg_m2 / p.ixx_kg_m2 * max(abs(spin_rad_s), 1.0)
-    dt = min(0.025, 1.8 / nut)     # RK4 damps the nutation above ~2: the spin drifts
+    dt = min(MAX_STEP_S, NUTATION_STEP_RAD / nut)
     n = max(2, math.ceil(t_end_s / dt))
     dt = t_end_s / n
     t = np.arange(n + 1) * dt
@@ -270,33 +276,41 @@ class _Problem:
 
     def evaluate_many(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Residuals and forward-difference Jacobians at the rows of X, all simulated in
-        one batch (the base and one perturbed column per dynamic parameter each)."""
-        key = X.tobytes()
-        if key in self._cache:
-            return self._cache[key]
+        one batch (the base and one perturbed column per dynamic parameter each); the
+        simulations of the last few release columns are kept, so a row asked for again
+        (the solver's accepted point, the start of a polish) costs no batch."""
         m = N_DYN + 1
-        cols = np.repeat(X[:, :N_DYN].T, m, axis=1)
-        for s in range(X.shape[0]):
-            for j in range(N_DYN):
-                cols[j, s * m + j + 1] += _STEPS[j]
-        win, dz = simulate_features(cols, self.grid, self.p)
-        self.nfev += 1
+        keys = [x[:N_DYN].tobytes() for x in X]
+        todo = [s for s, k in enumerate(keys) if k not in self._cache]
+        if todo:
+            cols = np.repeat(X[todo, :N_DYN].T, m, axis=1)
+            for s in range(len(todo)):
+                for j in range(N_DYN):
+                    cols[j, s * m + j + 1] += _STEPS[j]
+            win, dz = simulate_features(cols, self.grid, self.p)
+            self.nfev += 1
+            for s, row in enumerate(todo):
+                self._cache[keys[row]] = (win[:, :, s * m:(s + 1) * m], dz[s * m:(s + 1) * m])
+            while len(self._cache) > CACHE_ROWS:
+                self._cache.pop(next(iter(self._cache)))
         out = []
-        for s, x in enumerate(X):
-            b = s * m
-            r0 = self._residuals(x, win[:, :, b], dz[b])
+        for x, k in zip(X, keys, strict=True):
+            win, dz = self._cache[k]
+            r0 = self._residuals(x, win[:, :, 0], dz[0])
             J = np.empty((r0.size, x.size))
             for j in range(N_DYN):
-                J[:, j] = (self._residuals(x, win[:, :, b + j + 1], dz[b + j + 1]) - r0
-                           ) / _STEPS[j]
+                J[:, j] = (self._residuals(x, win[:, :, j + 1], dz[j + 1]) - r0) / _STEPS[j]
             for j in (5, 6):                 # bias and height: no simulation needed
                 e = np.zeros_like(x)
                 e[j] = 1e-3
-                J[:, j] = (self._residuals(x + e, win[:, :, b], dz[b]) - r0) / 1e-3
+                J[:, j] = (self._residuals(x + e, win[:, :, 0], dz[0]) - r0) / 1e-3
             out.append((r0, J))
-        self._cache.clear()
-        self._cache[key] = out
         return out
+
+    def simulated(self, x: np.ndarray) -> np.ndarray:
+        """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
+        self.evaluate_many(x[None, :])
+        return self._cache[x[:N_DYN].tobytes()][0][:, :, 0]
 
     def _phase_residuals(self, sim_phase: np.ndarray, raw: bool = False) -> np.ndarray:
         """The change of the measured phase from window to window against the simulated
@@ -484,12 +498,12 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     else:
         observable["height_m"] = "bounded by the flight time"
     observable["heading_rad"] = "not observable (no wind): taken as 0"
-    win, _ = simulate_features(sol.x[:N_DYN, None], prob.grid, prob.p)
-    diff = prob.meas[:, :5] - win[:, :5, 0] - np.array([sol.x[5], 0, 0, 0, 0])
+    win = prob.simulated(sol.x)
+    diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
     rms = {nm: float(np.sqrt(np.nanmean(diff[:, k] ** 2)))
            for k, nm in enumerate(names) if np.any(np.isfinite(diff[:, k]))}
-    ph = prob._phase_residuals(win[:, 5, 0], raw=True)
+    ph = prob._phase_residuals(win[:, 5], raw=True)
     if ph.size:
         rms["phase_step_rad"] = float(np.sqrt(np.mean(ph**2)))
     on_bound = [k for k, v, lo, hi in zip(PARAMS, sol.x, _LO, _HI, strict=True)
