@@ -82,6 +82,8 @@ class Features:
     spin_sigma_rad_s: np.ndarray
     phase_rad: np.ndarray            # arg(A) minus the integrated spin at the centre, wrapped
     phase_sigma_rad: np.ndarray
+    mag_axial_T: np.ndarray          # window mean of the field along the axis, NaN: no mag
+    mag_axial_sigma_T: np.ndarray
     offset_m: tuple[float, float, float]
     offset_known: bool
 
@@ -214,19 +216,33 @@ def flight_features(rec: Recording, release_s: float, spin_rad_s: float,
     edges = window_edges(float(t[0]), float(t[-1]), spin_rad_s, rate, window_s)
     good = np.all(np.isfinite(acc), axis=1) & ~rec.acc_clip.any(axis=1)
     gxy_ok = ~(rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]) & np.all(np.isfinite(w[:, :2]), axis=1)
+    mz = (np.full(t.size, np.nan) if rec.mag_T is None
+          else np.asarray(rec.mag_T, dtype=float)[:, 2])
     rows = []
     for k in range(edges.size - 1):
         last = k == edges.size - 2
         sel = (t >= edges[k]) & ((t <= edges[k + 1]) if last else (t < edges[k + 1]))
-        rows.append(_window(t, acc, w, phi, sel & good, sel & gxy_ok, sel & gz_ok, sel,
-                            edges[k], edges[k + 1], release_s))
-    cols = list(zip(*rows, strict=True)) if rows else [()] * 15
+        rows.append((*_window(t, acc, w, phi, sel & good, sel & gxy_ok, sel & gz_ok, sel,
+                              edges[k], edges[k + 1], release_s), *_mag_window(mz[sel])))
+    cols = list(zip(*rows, strict=True)) if rows else [()] * 17
     arr = [np.asarray(c, dtype=float) for c in cols]
     return Features(t_s=arr[0], t_lo_s=arr[1], t_hi_s=arr[2], n_samples=arr[3].astype(int),
                     f_normal_mps2=arr[4], f_normal_sigma_mps2=arr[5], f_inplane_mps2=arr[6],
                     f_inplane_sigma_mps2=arr[7], p_rad_s=arr[8], q_rad_s=arr[9],
                     pq_sigma_rad_s=arr[10], spin_rad_s=arr[11], spin_sigma_rad_s=arr[12],
-                    phase_rad=arr[13], phase_sigma_rad=arr[14], offset_m=r, offset_known=known)
+                    phase_rad=arr[13], phase_sigma_rad=arr[14], mag_axial_T=arr[15],
+                    mag_axial_sigma_T=arr[16], offset_m=r, offset_known=known)
+
+
+def _mag_window(bz: np.ndarray) -> tuple[float, float]:
+    """The window's mean field along the disc axis and its sigma (NaN without a
+    magnetometer or with fewer than 3 finite samples). Along the axis the field is
+    n . B: it does not turn with the spin, so the mean keeps it and averages the
+    wobble's ripple and the noise."""
+    b = bz[np.isfinite(bz)]
+    if b.size < 3:
+        return math.nan, math.nan
+    return float(np.mean(b)), float(np.std(b, ddof=1) / math.sqrt(b.size))
 
 
 def _window(t, acc, w, phi, sa, sg, sz, sel_all, lo, hi, release_s) -> tuple:

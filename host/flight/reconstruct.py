@@ -57,6 +57,13 @@ MIN_WINDOWS = 3
 FORCE_FLOOR_MPS2 = 0.05
 RATE_FLOOR_RAD_S = 0.01
 PHASE_FLOOR_RAD = 0.01
+#: floor of the magnetometer's window sigma (T) and the prior of its axial offset (T)
+MAG_FLOOR_T = 0.2e-6
+MAG_BIAS_SIGMA_T = 5e-6
+#: the throw's azimuth from magnetic north is reported when its sigma is below this (deg)
+MAG_HEADING_RESOLVED_DEG = 30.0
+#: fewest windows with a magnetometer reading for it to enter the fit
+MIN_MAG_WINDOWS = 5
 #: floor of the spin prior's sigma, relative (when gz is clipped)
 SPIN_PRIOR_REL = 0.005
 #: the other sign of roll is reported as not excluded within this chi-square difference
@@ -209,9 +216,12 @@ def _features_of(Y: np.ndarray, out: np.ndarray,
     # above it; the phase follows the direction
     xf = xf * np.where(fx > 0.0, -1.0, 1.0)[..., None, :]
     yf = np.cross(n, xf, axis=-2)
-    return np.stack([np.sum(f * n, axis=-2), np.abs(fx),
-                     np.sum(wt * xf, axis=-2), np.sum(wt * yf, axis=-2), out[..., 6, :]],
-                    axis=-2), xf, n
+    # the rates are compared times the in-plane force's size (host.flight.reconstruct
+    # ._measured): the flight frame turns over where that force changes sign, and rates
+    # in it jump there, while |f_x| (p, q) does not
+    fa = np.abs(fx)
+    return np.stack([np.sum(f * n, axis=-2), fa, fa * np.sum(wt * xf, axis=-2),
+                     fa * np.sum(wt * yf, axis=-2), out[..., 6, :]], axis=-2), xf, n
 
 
 def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray:
@@ -219,6 +229,11 @@ def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray
     turn about it) minus the integrated spin, from release."""
     cr = np.cross(xf[:-1], xf[1:], axis=-2)
     turn = np.arctan2(np.sum(n[:-1] * cr, axis=-2), np.sum(xf[:-1] * xf[1:], axis=-2))
+    # the turn of the in-plane force's line, not of its direction: where the force
+    # changes sign (CX = 0) x turns over by pi, whose sign a perturbation can decide
+    # either way; mod pi the phase goes through it continuously (the residuals compare
+    # phases mod pi too)
+    turn = np.mod(turn + 0.5 * np.pi, np.pi) - 0.5 * np.pi
     spin = 0.5 * h * (r[:-1] + r[1:])
     out = np.zeros(r.shape)
     out[1:] = np.cumsum(turn - spin, axis=0)
@@ -227,9 +242,9 @@ def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray
 
 def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams) -> tuple[np.ndarray,
                                                                             np.ndarray]:
-    """Window-averaged features (n_windows, 6, N: those of _features_of and the phase at
-    the centres) and the height change at the grid's end (N,) for the (N_DYN, N) release
-    columns: classic RK4, fixed step."""
+    """Window-averaged features (n_windows, 9, N: those of _features_of, the phase at
+    the centres and the axis in the world frame, heading 0) and the height change at
+    the grid's end (N,) for the (N_DYN, N) release columns: classic RK4, fixed step."""
     Y = initial_states(_columns(x_dyn), p)
     h = grid.dt_s
     n_t = grid.t_s.size
@@ -251,7 +266,9 @@ def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams) -> tuple[np
         feats, xf, n = _features_of(states, rates, p)
     win = np.einsum("wt,tfn->wfn", grid.avg, feats)
     phase = grid.centre @ _phase(xf, n, rates[:, 6], h)
-    win = np.concatenate([win, phase[:, None]], axis=1)
+    axis = np.einsum("wt,tcn->wcn", grid.avg, states[:, 6:9])
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    win = np.concatenate([win, phase[:, None], axis], axis=1)
     return win, Y[2] - states[0, 2]
 
 
@@ -267,6 +284,7 @@ class _Problem:
     spin_prior: tuple[float, float] | None   # (mean spin, sigma) when gz is not used
     bias_sigma: float
     height_prior: tuple[float, float]
+    mag: np.ndarray | None = None         # (n_windows, 2): field along the axis and sigma
     nfev: int = 0
     _cache: dict = field(default_factory=dict)
 
@@ -281,7 +299,8 @@ class _Problem:
         (the solver's accepted point, the start of a polish) costs no batch."""
         m = N_DYN + 1
         keys = [x[:N_DYN].tobytes() for x in X]
-        todo = [s for s, k in enumerate(keys) if k not in self._cache]
+        sims = {k: self._cache[k] for k in keys if k in self._cache}
+        todo = [s for s, k in enumerate(keys) if k not in sims]
         if todo:
             cols = np.repeat(X[todo, :N_DYN].T, m, axis=1)
             for s in range(len(todo)):
@@ -290,12 +309,13 @@ class _Problem:
             win, dz = simulate_features(cols, self.grid, self.p)
             self.nfev += 1
             for s, row in enumerate(todo):
-                self._cache[keys[row]] = (win[:, :, s * m:(s + 1) * m], dz[s * m:(s + 1) * m])
+                sims[keys[row]] = (win[:, :, s * m:(s + 1) * m], dz[s * m:(s + 1) * m])
+                self._cache[keys[row]] = sims[keys[row]]
             while len(self._cache) > CACHE_ROWS:
                 self._cache.pop(next(iter(self._cache)))
         out = []
         for x, k in zip(X, keys, strict=True):
-            win, dz = self._cache[k]
+            win, dz = sims[k]
             r0 = self._residuals(x, win[:, :, 0], dz[0])
             J = np.empty((r0.size, x.size))
             for j in range(N_DYN):
@@ -309,8 +329,10 @@ class _Problem:
 
     def simulated(self, x: np.ndarray) -> np.ndarray:
         """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
-        self.evaluate_many(x[None, :])
-        return self._cache[x[:N_DYN].tobytes()][0][:, :, 0]
+        key = x[:N_DYN].tobytes()
+        if key not in self._cache:
+            self.evaluate_many(x[None, :])
+        return self._cache[key][0][:, :, 0]
 
     def _phase_residuals(self, sim_phase: np.ndarray, raw: bool = False) -> np.ndarray:
         """The change of the measured phase from window to window against the simulated
@@ -322,11 +344,13 @@ class _Problem:
             return np.zeros(0)
         a, b = ok[:-1], ok[1:]
         d = (m[b] - m[a]) - (sim_phase[b] - sim_phase[a])
+        # mod pi: the measured in-plane force turns over where CX changes sign, as the
+        # simulated line does not (_phase)
         if raw:
-            return np.angle(np.exp(1j * d))
-        # sin: periodic and smooth (a wrapped difference jumps at +-pi, which made the
-        # forward differences, and so the sigmas, absurd for an outlying window)
-        return np.sin(d) / np.hypot(self.sig[a, 5], self.sig[b, 5])
+            return 0.5 * np.angle(np.exp(2j * d))
+        # sin: periodic and smooth (a wrapped difference jumps, which made the forward
+        # differences, and so the sigmas, absurd for an outlying window)
+        return 0.5 * np.sin(2.0 * d) / np.hypot(self.sig[a, 5], self.sig[b, 5])
 
     def _residuals(self, x: np.ndarray, sim: np.ndarray, dz: float) -> np.ndarray:
         pred = sim[:, :5].copy()
@@ -336,6 +360,8 @@ class _Problem:
         if self.spin_prior is not None:
             mean_spin = float(np.mean(sim[:, 4]))
             out.append(np.array([(mean_spin - self.spin_prior[0]) / self.spin_prior[1]]))
+        if self.mag is not None:
+            out.append(mag_fit(self.mag, sim[:, 6:9])[0])
         h0, sh = self.height_prior
         # catch <= landing: the disc is still above the ground at the catch
         above = x[6] + dz
@@ -344,14 +370,54 @@ class _Problem:
         return np.concatenate(out)
 
 
+def mag_fit(mag: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The field along the disc axis is n(t) . B + b (b: the magnetometer's offset along
+    the axis): linear in the field B (world frame, heading 0 = the throw's direction)
+    and b for a simulated axis history n (n_windows, 3). Solved in closed form with the
+    offset's prior MAG_BIAS_SIGMA_T (without it, n_z ~ 1 makes B_z and b one number).
+    Returns the whitened residuals (one per window and the prior's), the estimate
+    (B_x, B_y, B_z, b) and its covariance given this axis history."""
+    ok = np.isfinite(mag[:, 0])
+    w = 1.0 / mag[ok, 1]
+    D = np.concatenate([axis[ok], np.ones((int(ok.sum()), 1))], axis=1) * w[:, None]
+    D = np.vstack([D, [0.0, 0.0, 0.0, 1.0 / MAG_BIAS_SIGMA_T]])
+    y = np.concatenate([mag[ok, 0] * w, [0.0]])
+    A = D.T @ D
+    cov = np.linalg.pinv(A)
+    beta = cov @ (D.T @ y)
+    return y - D @ beta, beta, cov
+
+
+def _mag_measured(f) -> np.ndarray | None:
+    """(n_windows, 2) field along the axis and its sigma (floored), or None when fewer
+    than MIN_MAG_WINDOWS windows have a reading."""
+    m = np.stack([f.mag_axial_T, np.hypot(f.mag_axial_sigma_T, MAG_FLOOR_T)], axis=1)
+    ok = np.isfinite(m).all(axis=1)
+    if np.count_nonzero(ok) < MIN_MAG_WINDOWS:
+        return None
+    m[~ok] = np.nan
+    return m
+
+
 def _measured(air: AirData) -> tuple[np.ndarray, np.ndarray]:
+    """Measured features and sigmas (n_windows, 6): f_n, |f_x|, |f_x| p, |f_x| q, gz and
+    the phase. The roll and pitch rates are taken times the in-plane force: where it
+    vanishes the flight frame's direction, and so what p and q mean, is undefined, and
+    the product goes through zero smoothly (its sigma: |f_x| times the rates' sigma,
+    which includes the direction's uncertainty sigma_|A| / |A|, and |(p, q)| times
+    the force's)."""
     f = air.features
-    meas = np.stack([f.f_normal_mps2, f.f_inplane_mps2, f.p_rad_s, f.q_rad_s, f.spin_rad_s,
+    fa = f.f_inplane_mps2
+    # and the size of the in-plane force known to its floored sigma: times |(p, q)|
+    s_pq = np.hypot(fa * np.hypot(f.pq_sigma_rad_s, RATE_FLOOR_RAD_S),
+                    np.hypot(f.p_rad_s, f.q_rad_s) * np.hypot(f.f_inplane_sigma_mps2,
+                                                               FORCE_FLOOR_MPS2))
+    meas = np.stack([f.f_normal_mps2, fa, fa * f.p_rad_s, fa * f.q_rad_s, f.spin_rad_s,
                      f.phase_rad], axis=1)
     sig = np.stack([np.hypot(f.f_normal_sigma_mps2, FORCE_FLOOR_MPS2),
                     np.hypot(f.f_inplane_sigma_mps2, FORCE_FLOOR_MPS2),
-                    np.hypot(f.pq_sigma_rad_s, RATE_FLOOR_RAD_S),
-                    np.hypot(f.pq_sigma_rad_s, RATE_FLOOR_RAD_S),
+                    np.hypot(s_pq, RATE_FLOOR_RAD_S * FORCE_FLOOR_MPS2),
+                    np.hypot(s_pq, RATE_FLOOR_RAD_S * FORCE_FLOOR_MPS2),
                     np.hypot(f.spin_sigma_rad_s, RATE_FLOOR_RAD_S),
                     np.hypot(f.phase_sigma_rad, PHASE_FLOOR_RAD)], axis=1)
     bad = ~(np.isfinite(sig) & (sig > 0))
@@ -433,9 +499,11 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
                 env: Environment | None = None, trim_s: float = 0.1,
                 height_prior_m: tuple[float, float] = HEIGHT_PRIOR_M,
                 acc_bias_sigma_mps2: float = ACC_BIAS_SIGMA_MPS2,
-                offset_m=None) -> Reconstruction:
+                offset_m=None, use_mag: bool = True) -> Reconstruction:
     """Fit the release state of the flight released at ``release_s`` and caught (or
-    landed) at ``catch_s`` in ``rec`` (disc frame, gyro bias removed)."""
+    landed) at ``catch_s`` in ``rec`` (disc frame, gyro bias removed); the
+    magnetometer's axis measurement enters where the recording has one (and
+    ``use_mag``)."""
     t0 = time.perf_counter()
     dur = catch_s - release_s
     skip = _skipped_factory(dur)
@@ -467,7 +535,8 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
     prior = None if use_gz else (spin_rad_s, max(spin_sigma_rad_s,
                                                  SPIN_PRIOR_REL * abs(spin_rad_s)))
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
-    prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m)
+    prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
+                    _mag_measured(f) if use_mag else None)
     starts = _warm_start(prob, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
     sol, alt = _fit_pair(prob, starts)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
@@ -483,7 +552,10 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
             alt=None) -> Reconstruction:
     r, J = prob.evaluate(sol.x)
     n_meas = int(np.count_nonzero(np.isfinite(prob.meas)))
-    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1, 1)
+    n_mag = 0 if prob.mag is None else int(np.count_nonzero(np.isfinite(prob.mag[:, 0])))
+    # the magnetometer: its windows and the offset's prior, less B (3) and the offset
+    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1 + (n_mag - 3 if n_mag else 0),
+              1)
     chi2 = float(np.dot(r, r)) / dof
     cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -497,15 +569,22 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
         sigmas["height_m"] = sh          # nothing but the prior: not scaled by the fit
     else:
         observable["height_m"] = "bounded by the flight time"
-    observable["heading_rad"] = "not observable (no wind): taken as 0"
     win = prob.simulated(sol.x)
+    observable["heading_rad"] = "not observable (no wind, no magnetometer): taken as 0"
+    if prob.mag is not None:
+        _field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable)
     diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
+    # the rates' residuals back in rad/s (the fit compares them times |f_x|)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        diff[:, 2:4] /= prob.meas[:, 1:2]
     rms = {nm: float(np.sqrt(np.nanmean(diff[:, k] ** 2)))
            for k, nm in enumerate(names) if np.any(np.isfinite(diff[:, k]))}
     ph = prob._phase_residuals(win[:, 5], raw=True)
     if ph.size:
         rms["phase_step_rad"] = float(np.sqrt(np.mean(ph**2)))
+    if prob.mag is not None:
+        rms["mag_axial_T"] = _mag_rms(prob.mag, win[:, 6:9])
     on_bound = [k for k, v, lo, hi in zip(PARAMS, sol.x, _LO, _HI, strict=True)
                 if k != "height_m" and (v - lo < 1e-4 * (hi - lo) or hi - v < 1e-4 * (hi - lo))]
     reasons = []
@@ -526,6 +605,51 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
         values=values, sigmas=sigmas, observable=observable, residual_rms=rms, chi2_dof=chi2,
         n_windows=len(air.features), nfev=prob.nfev, elapsed_s=elapsed, measured_time_s=dur,
         air=air, cov=cov)
+
+
+def _mag_rms(mag: np.ndarray, axis: np.ndarray) -> float:
+    """rms of the field along the axis, measured minus n . B + b at the fit (T)."""
+    _, beta, _ = mag_fit(mag, axis)
+    ok = np.isfinite(mag[:, 0])
+    d = mag[ok, 0] - axis[ok] @ beta[:3] - beta[3]
+    return float(np.sqrt(np.mean(d**2)))
+
+
+def _field_values(mag: np.ndarray, axis: np.ndarray, scale: float, values: dict,
+                  sigmas: dict, observable: dict) -> None:
+    """The field the magnetometer's axis history gives (host.flight.reconstruct.mag_fit at
+    the fitted release): the throw's azimuth from magnetic north (clockwise, the
+    horizontal field's direction seen from the throw's +x), the field's inclination (dip,
+    + down) and the offset along the axis, with sigmas given the fitted axis history
+    (scaled like the release's by the reduced chi-square when above 1)."""
+    _, beta, cov = mag_fit(mag, axis)
+    cov = cov * scale
+    bx, by, bz, b0 = (float(v) for v in beta)
+    bh2 = bx * bx + by * by
+    bh = math.sqrt(bh2)
+    if bh2 > 0:
+        g_h = np.array([-by / bh2, bx / bh2, 0.0, 0.0])           # d atan2(by, bx)
+        B2 = bh2 + bz * bz
+        g_i = np.array([bx * bz / (bh * B2), by * bz / (bh * B2), -bh / B2, 0.0])
+    else:
+        g_h = g_i = np.full(4, np.nan)
+    values["mag_heading_rad"] = math.atan2(by, bx)
+    sigmas["mag_heading_rad"] = float(math.sqrt(max(float(g_h @ cov @ g_h), 0.0)))
+    values["field_inclination_rad"] = math.atan2(-bz, bh)
+    sigmas["field_inclination_rad"] = float(math.sqrt(max(float(g_i @ cov @ g_i), 0.0)))
+    values["field_T"] = math.sqrt(bh2 + bz * bz)
+    values["mag_bias_z_T"] = b0
+    sigmas["mag_bias_z_T"] = float(math.sqrt(max(cov[3, 3], 0.0)))
+    sh = sigmas["mag_heading_rad"]
+    if math.isfinite(sh) and sh < math.radians(MAG_HEADING_RESOLVED_DEG):
+        observable["heading_rad"] = (
+            f"from the magnetometer: the throw's azimuth from magnetic north "
+            f"{math.degrees(values['mag_heading_rad']) % 360:.0f} +- {math.degrees(sh):.0f} deg "
+            f"(the simulation's heading is still 0: without wind it does not matter)")
+    else:
+        observable["heading_rad"] = (
+            "not resolved by the magnetometer (the axis did not tilt enough against the "
+            "field): taken as 0")
 
 
 def reconstruct_flight(rec: Recording, flight, disc: DiscParams | str | None = None,

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from host.flight.reconstruct import predict, reconstruct, reconstruct_flight
-from host.flight.reconstruct_synth import synthetic_flight
+from host.flight.reconstruct_synth import synthetic_flight, with_sensor
 from host.flight.release import measure_flight
 from host.sim.types import ReleaseState
 
@@ -62,13 +62,45 @@ def test_a_backhand_is_reconstructed_within_tolerance_and_sigma(backhand):
     _check(rc, rel)
     # the spin is fitted too, and what the data cannot see is said
     assert rc.values["spin_rad_s"] == pytest.approx(rel.spin_rad_s, rel=0.01)
-    assert "not observable" in rc.observable["heading_rad"]
+    # with the magnetometer the throw's azimuth from magnetic north is measured (the
+    # synthesiser's field: 20 deg from the throw's direction, dip 60 deg)
+    assert "magnetic north" in rc.observable["heading_rad"]
+    assert abs(math.degrees(rc.values["mag_heading_rad"]) - 20.0) < 3 * math.degrees(
+        rc.sigmas["mag_heading_rad"]) + 0.5
+    assert abs(math.degrees(rc.values["field_inclination_rad"]) - 60.0) < 3 * math.degrees(
+        rc.sigmas["field_inclination_rad"]) + 0.5
     assert rc.residual_rms["f_normal_mps2"] < 0.3
     assert rc.chi2_dof < 3.0
     # the prediction from the fitted state lands when the recording says it did
     fl = predict(rc, disc=DISC)
     assert fl is not None and fl.landed
     assert fl.t_s[-1] == pytest.approx(sf.landing_s, rel=0.05)
+
+
+def test_without_a_magnetometer_the_release_is_reconstructed_and_heading_left_open():
+    rel = _release(roll_deg=-6.0)
+    sf = synthetic_flight(rel, 100.0, disc=DISC, seed=5, sensor=with_sensor(mag_present=False))
+    assert sf.recording.mag_T is None
+    rc = reconstruct_flight(sf.recording, _measured(sf), disc=DISC)
+    _check(rc, rel)
+    assert "not observable" in rc.observable["heading_rad"]
+    assert "mag_heading_rad" not in rc.values and "mag_axial_T" not in rc.residual_rms
+
+
+def test_the_magnetometer_enters_the_fit_where_present(backhand):
+    """The field along the axis is fitted (its residual is at the sensor's noise level) and
+    it adds information: the angles' sigmas do not grow and the fit with it is no worse
+    against the truth than the fit without (use_mag=False on the same recording)."""
+    rel, sf = backhand
+    fr = _measured(sf)
+    with_mag = reconstruct_flight(sf.recording, fr, disc=DISC)
+    without = reconstruct_flight(sf.recording, fr, disc=DISC, use_mag=False)
+    assert with_mag.residual_rms["mag_axial_T"] < 0.5e-6
+    assert "mag_axial_T" not in without.residual_rms
+    for name in ("pitch_rad", "roll_rad"):
+        assert with_mag.sigmas[name] <= without.sigmas[name] * 1.05
+    _check(with_mag, rel)
+    _check(without, rel)
 
 
 def test_mirror_throw_gives_the_mirrored_release():

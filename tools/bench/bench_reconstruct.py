@@ -89,6 +89,26 @@ def pct(x, q) -> float:
     return float(np.percentile(np.asarray(x), q)) if len(x) else math.nan
 
 
+def print_rows(rows: list[dict]) -> None:
+    """One line per flight: truth, error over sigma of each parameter, chi2, status."""
+    for r in rows:
+        t = r["truth"]
+        head = (f"  #{r['k']:<3d} {r['rate']:4.0f} Hz T {r['T']:4.2f} s v {t.speed_mps:5.2f}"
+                f" L {math.degrees(t.launch_angle_rad):5.1f} P {math.degrees(t.pitch_rad):5.1f}"
+                f" R {math.degrees(t.roll_rad):5.1f} w {t.spin_rad_s:6.1f}")
+        if r["status"] not in ("ok", "poor"):
+            print(f"{head}  {r['status']}: {r['reason']}")
+            continue
+        v, s = r["values"], r["sigmas"]
+        ev = v["speed_mps"] - t.speed_mps
+        cells = [f"v {100 * ev / t.speed_mps:+6.2f}%/{ev / s['speed_mps']:+5.1f}s"]
+        for a, n in zip(ANGLES, "LPR", strict=True):
+            e = v[a] - getattr(t, a)
+            cells.append(f"{n} {math.degrees(e):+5.2f}/{e / s[a]:+5.1f}s")
+        print(f"{head} | {' '.join(cells)} chi2 {r['chi2']:5.2f} nfev {r['nfev']:2d}"
+              f" cpu {r['cpu']:4.2f} {r['status']} {r['reason']}")
+
+
 def report(rows: list[dict], disc: str) -> None:
     print(f"disc {disc}: {len(rows)} flights")
     kinds: dict[str, int] = {}
@@ -209,12 +229,15 @@ def main(argv=None) -> int:
     ap.add_argument("--mount", default=None)
     ap.add_argument("--rate", type=float, default=None)
     ap.add_argument("--truth", default=None)
+    ap.add_argument("--rows", action="store_true", help="print one line per flight")
     args = ap.parse_args(argv)
     if args.ingest:
         return real(args.ingest, args)
     n = args.n or (20 if args.quick else 80)
     t0 = time.perf_counter()
     rows = [one(k, args.disc) for k in range(n)]
+    if args.rows:
+        print_rows(rows)
     report(rows, args.disc)
     ok = [r for r in rows if r["status"] == "ok"]
     print(f"\nthe same, only the fits not flagged poor ({len(ok)} of {len(rows)}):")
