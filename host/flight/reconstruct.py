@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -72,6 +73,9 @@ AMBIGUOUS_DCHI2 = 4.0
 #: damps the nutation above ~2 rad per step and the spin then drifts)
 MAX_STEP_S = 0.025
 NUTATION_STEP_RAD = 1.8
+#: most batches of the stacked pair's fit and of its polish
+PAIR_NFEV = 25
+POLISH_NFEV = 12
 #: release columns whose simulations are kept
 CACHE_ROWS = 8
 #: forward-difference steps of the dynamic parameters
@@ -459,16 +463,11 @@ def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.nd
     return starts
 
 
-def _fit(prob: _Problem, x0: np.ndarray, max_nfev: int = 30):
-    return least_squares(lambda x: prob.evaluate(x)[0], x0, jac=lambda x: prob.evaluate(x)[1],
-                         bounds=(_LO, _HI), x_scale="jac", method="dogbox", xtol=1e-5,
-                         ftol=1e-4, max_nfev=max_nfev)
-
-
 def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
     """Both starts fitted as one least-squares problem (stacked parameters, block-diagonal
-    Jacobian: one batch per iteration for both), then the better one polished alone.
-    Returns (best, other) as (x, cost) pairs and the polish's solver result."""
+    Jacobian: one batch per iteration for both), then both polished the same way.
+    Returns the better one's solver result (x, cost, status, message) and the other's
+    (x, cost)."""
     k = len(PARAMS)
 
     def split(z):
@@ -486,11 +485,18 @@ def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
 
     z0 = np.concatenate(starts)
     sol = least_squares(fun, z0, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
-                        x_scale="jac", method="dogbox", xtol=1e-4, ftol=1e-3, max_nfev=25)
-    X = split(sol.x)
+                        x_scale="jac", method="dogbox", xtol=1e-4, ftol=1e-3, max_nfev=PAIR_NFEV)
+    # both polished, stacked again: a start of the right roll sign that was behind when
+    # the pair stopped (its tolerances are on the sum of both costs) gets its chance, at
+    # the batches of polishing one
+    pol = least_squares(fun, sol.x, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
+                        x_scale="jac", method="dogbox", xtol=1e-5, ftol=1e-5,
+                        max_nfev=POLISH_NFEV)
+    X = split(pol.x)
     costs = [0.5 * float(np.dot(r, r)) for r, _ in prob.evaluate_many(X)]
     order = np.argsort(costs)
-    best = _fit(prob, X[order[0]], max_nfev=12)
+    best = SimpleNamespace(x=X[order[0]], cost=costs[order[0]], status=pol.status,
+                           message=pol.message)
     return best, (X[order[1]], costs[order[1]])
 
 
