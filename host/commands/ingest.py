@@ -29,7 +29,13 @@ from host.ingest import (
 )
 from host.jsonout import json_stdout_guard
 from host.report.output import write_outputs
-from host.report.terminal import print_issues, print_json, print_table, progress_printer
+from host.report.terminal import (
+    print_issues,
+    print_json,
+    print_table,
+    progress_printer,
+    recon_progress,
+)
 
 NAME = "ingest"
 HELP = "read a card (or CSV log), split it into flights, estimate spin, wobble and release states"
@@ -91,11 +97,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--roll", metavar="DEG", type=bounded(-180, 180, "deg"),
                    help="right edge down +, degrees (-180 to 180)")
     g.add_argument("--model", choices=MODELS, help="simulation model (default rigid)")
-    g.add_argument("--reconstruct", action="store_true",
-                   help="fit each flight's release state (speed, launch, pitch, roll, spin) to "
-                        "its IMU data and, without --speed, simulate it (docs/ingest.md)")
+    g.add_argument("--no-reconstruct", dest="reconstruct", action="store_false",
+                   help="do not fit each upright flight's release state (speed, launch, "
+                        "pitch, roll, spin) to its IMU data (by default it is fitted and, "
+                        "without --speed, simulated; docs/ingest.md)")
+    g.add_argument("--reconstruct", dest="reconstruct", action="store_true",
+                   help="the default; accepted for one release")
+    p.set_defaults(reconstruct=True)
     g.add_argument("--disc", metavar="NAME", default=None,
-                   help="disc for --reconstruct (a host/sim/discs name or a JSON file; "
+                   help="disc of the reconstruction (a host/sim/discs name or a JSON file; "
                         "default: the simulator's default disc)")
     p.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
     p.add_argument("--trust-gyro-rate", action="store_true",
@@ -165,7 +175,8 @@ def run(args: argparse.Namespace) -> int:
     recon = None
     if args.reconstruct:
         from host.flight.reconstruct_ingest import reconstruct_flights
-        recon = reconstruct_flights(res, disc=args.disc, progress=progress)
+        recon = reconstruct_flights(res, disc=args.disc,
+                                    progress=None if args.json else recon_progress(args.card))
         if sims is None:
             sims = recon.simulations
     doc = document(res, sims)

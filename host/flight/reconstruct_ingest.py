@@ -1,4 +1,5 @@
-"""Flight reconstruction inside ``host ingest --reconstruct``: fields, simulations, plots.
+"""Flight reconstruction inside ``host ingest`` (the default; ``--no-reconstruct``: off):
+fields, simulations, plots.
 
 ``reconstruct_flights(res, disc)`` fits every measured flight of an
 ``host.ingest.IngestResult`` (host.flight.reconstruct) and simulates each
@@ -7,7 +8,9 @@ fitted release to the ground with the same disc. The result gives
 - ``fields(index)``: the flat per-flight fields merged into the rows of
   flights.csv / the JSON (release_speed_m_s, launch_angle_deg, pitch_deg,
   aoa_deg, roll_deg, each with its ``*_sigma_*``, the fit's status and note,
-  its reduced chi-square, the height prior, predicted time, distance, lateral);
+  its reduced chi-square, the height prior, what is known of the heading (with a
+  magnetometer: the throw's azimuth from magnetic north and the field's dip, with
+  sigma), predicted time, distance, lateral);
 - ``simulations``: the rows of the document's ``simulations`` (predicted
   against measured flight time), as ``--speed`` gives them;
 - ``write_plots(outdir)``: flight_NNN_trajectory.png, side and top views.
@@ -29,8 +32,9 @@ FIELDS = ("release_speed_m_s", "release_speed_sigma_m_s", "launch_angle_deg",
           "launch_angle_sigma_deg", "pitch_deg", "pitch_sigma_deg", "aoa_deg", "aoa_sigma_deg",
           "roll_deg", "roll_sigma_deg", "recon_spin_rad_s", "recon_spin_sigma_rad_s",
           "recon_status", "recon_note", "recon_chi2_dof", "release_height_m",
-          "release_height_note", "predicted_time_s", "predicted_distance_m",
-          "predicted_lateral_m")
+          "release_height_note", "heading_note", "mag_heading_deg", "mag_heading_sigma_deg",
+          "field_inclination_deg", "field_inclination_sigma_deg", "predicted_time_s",
+          "predicted_distance_m", "predicted_lateral_m")
 
 
 def _f(x) -> float | None:
@@ -66,7 +70,13 @@ class Reconstructions:
                    recon_spin_rad_s=_f(v["spin_rad_s"]),
                    recon_spin_sigma_rad_s=_f(s["spin_rad_s"]), recon_chi2_dof=_f(rc.chi2_dof),
                    release_height_m=_f(v["height_m"]),
-                   release_height_note=rc.observable.get("height_m"))
+                   release_height_note=rc.observable.get("height_m"),
+                   heading_note=rc.observable.get("heading_rad"))
+        if "mag_heading_rad" in v:      # the magnetometer's: the throw's azimuth from north
+            out.update(mag_heading_deg=_deg(v["mag_heading_rad"] % (2 * math.pi)),
+                       mag_heading_sigma_deg=_deg(s["mag_heading_rad"]),
+                       field_inclination_deg=_deg(v["field_inclination_rad"]),
+                       field_inclination_sigma_deg=_deg(s["field_inclination_rad"]))
         fl = self.flights.get(number)
         if fl is not None:
             summ = fl.summary()
@@ -89,6 +99,7 @@ class Reconstructions:
             f = self.fields(number)
             if f["predicted_time_s"] is None:
                 d["error"] = f["recon_note"] or "no reconstruction"
+                d["recon_status"] = f["recon_status"]
             else:
                 d.update(predicted_time_s=f["predicted_time_s"],
                          time_diff_s=f["predicted_time_s"] - rc.measured_time_s,
@@ -141,9 +152,9 @@ class Reconstructions:
 
 
 def check_disc(disc: str, reconstruct: bool) -> None:
-    """ValueError (a usage message) for --disc without --reconstruct or an unusable disc."""
+    """ValueError (a usage message) for --disc with --no-reconstruct or an unusable disc."""
     if not reconstruct:
-        raise ValueError("--disc needs --reconstruct")
+        raise ValueError("--disc has no effect with --no-reconstruct")
     from host.sim.discs import DiscFileError, load_disc
     try:
         load_disc(disc)

@@ -64,6 +64,12 @@ def progress_printer(path: str, quiet: bool = False) -> Callable[[str], None] | 
             if big and not quiet else None)
 
 
+def recon_progress(path: str) -> Callable[[str], None]:
+    """``ingest: MESSAGE`` lines to stderr for the flight reconstruction (about a second a
+    flight: shown on any card with many flights, host.flight.reconstruct_ingest)."""
+    return lambda msg: print(f"ingest: {path}: {msg}", file=sys.stderr, flush=True)
+
+
 def print_json(doc: dict, out: TextIO | None = None) -> None:
     """``doc`` as indented JSON (no NaN: ``host.ingest.document`` made them null), and a
     newline; with ``schema_version`` and rounded as flights.json (``output.versioned``)."""
@@ -92,6 +98,10 @@ def _flag(r: dict) -> str:
     if r.get("spin_sign") == "unknown" and r.get("spin_magnitude_rad_s") is not None:
         out.append(f"SIGN?|{r['spin_magnitude_rad_s']:.2f}|")
     return " ".join(out)
+
+
+#: the reconstruction's status in the table: a poor fit stands out
+FIT_LABEL = {"ok": "ok", "poor": "POOR", "skipped": "skip"}
 
 
 def _pm(d: dict, key: str) -> str:
@@ -123,8 +133,8 @@ def print_table(res: IngestResult, sims: list | None = None, out: TextIO | None 
         units += ["s", "s"]
     recon = bool(sims) and any("source" in d for d in sims or [])
     if recon:          # host ingest --reconstruct: the fitted release, value+-sigma
-        cols += ["V", "launch", "pitch", "roll"]
-        units += ["m/s", "deg", "deg", "deg"]
+        cols += ["V", "launch", "pitch", "roll", "fit"]
+        units += ["m/s", "deg", "deg", "deg", ""]
     for mf in res.flights:
         r = flight_row(mf)
         row = _cells(r)
@@ -135,6 +145,7 @@ def print_table(res: IngestResult, sims: list | None = None, out: TextIO | None 
             d = simd.get(r["index"], {})
             row += [_pm(d, k) for k in ("release_speed_m_s", "launch_angle_deg", "pitch_deg",
                                         "roll_deg")]
+            row.append(FIT_LABEL.get(d.get("recon_status"), "-"))
         rows.append(row)
     width = [max(len(c), len(u), *(len(r[i]) for r in rows))
              for i, (c, u) in enumerate(zip(cols, units, strict=True))]
@@ -150,5 +161,8 @@ def print_table(res: IngestResult, sims: list | None = None, out: TextIO | None 
         if recon:
             print("pred: the flight time simulated from the reconstructed release (V, launch, "
                   "pitch, roll +-1sd); meas: dur", file=out)
+            print("fit: ok, POOR (the recording does not fit the model well: do not trust "
+                  "it; flights.csv recon_note says why) or skip (inverted, rolling, too "
+                  "short)", file=out)
         elif sims:
             print("pred: the simulated flight time with the measured spin; meas: dur", file=out)

@@ -130,7 +130,9 @@ def test_plots_per_flight(tmp_path, capsys):
     code, _out, err = run(["ingest", str(tmp_path / "card.txt"), "-o", str(tmp_path / "o")],
                          capsys)
     assert code == 0, err
-    pngs = sorted((tmp_path / "o").glob("flight_*.png"))
+    # the signal plots; a fitted flight adds flight_NNN_trajectory.png (reconstruction,
+    # on by default)
+    pngs = sorted((tmp_path / "o").glob("flight_[0-9][0-9][0-9].png"))
     assert len(pngs) == 2
     for p in pngs:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000

@@ -168,17 +168,19 @@ def test_the_angle_of_attack_sigma_uses_the_correlation(backhand):
     assert rc.aoa_sigma_rad < min(rc.sigmas["launch_angle_rad"], rc.sigmas["pitch_rad"]) * 1.01
 
 
-def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
-    """host ingest --reconstruct on the example card: the release fields with sigma in
-    flights.csv and the JSON, a trajectory plot per fitted flight, predicted against
-    measured time; without --reconstruct none of it appears."""
+def test_ingest_reconstructs_by_default_with_fields_plots_and_predictions(tmp_path, capsys):
+    """host ingest on the example card (reconstruction on by default): the release fields
+    with sigma in flights.csv and the JSON, the fit's status in the table, a trajectory
+    plot per fitted flight, predicted against measured time; --no-reconstruct: none of it.
+    """
     import csv
     import json
 
     from host.cli import main
     out = tmp_path / "out"
     card = str(Path(__file__).parents[2] / "examples" / "card.txt")
-    assert main(["ingest", card, "--reconstruct", "--disc", DISC, "-o", str(out), "--json"]) == 0
+    assert main(["ingest", card, "--disc", DISC, "-o", str(out)]) == 0
+    table = capsys.readouterr().out.splitlines()
     doc = json.loads((out / "flights.json").read_text())
     rows = doc["flights"]
     fitted = [r for r in rows if r["recon_status"] in ("ok", "poor")]
@@ -187,7 +189,10 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
         assert 5.0 < r["release_speed_m_s"] < 30.0 and r["release_speed_sigma_m_s"] > 0
         assert r["launch_angle_sigma_deg"] > 0 and r["roll_sigma_deg"] > 0
         assert r["release_height_note"] in ("prior", "bounded by the flight time")
+        assert r["heading_note"]
         assert (out / f"flight_{r['index']:03d}_trajectory.png").stat().st_size > 1000
+    # the card has a magnetometer: its field enters the fits
+    assert any(r["field_inclination_deg"] is not None for r in fitted)
     skipped = [r for r in rows if r["recon_status"] == "skipped"]
     assert all(r["release_speed_m_s"] is None and r["recon_note"] for r in skipped)
     assert any(r["recon_note"].startswith("inverted") for r in skipped)   # the hammer
@@ -196,20 +201,27 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
         d = sims[r["index"]]
         assert d["predicted_time_s"] == pytest.approx(r["predicted_time_s"])
         assert d["measured_time_s"] == pytest.approx(r["duration_s"], abs=1e-6)
+    # the table's last column is the fit's status, a poor one in capitals
+    head = table[1].split()
+    assert head[-1] == "fit"
+    label = {"ok": "ok", "poor": "POOR", "skipped": "skip"}
+    body = {int(line.split()[0]): line.split()[-1] for line in table[3:3 + len(rows)]}
+    assert body == {r["index"]: label[r["recon_status"]] for r in rows}
     with open(out / "flights.csv", newline="") as f:
         head = next(csv.reader(f))
     assert {"release_speed_m_s", "launch_angle_deg", "pitch_deg", "aoa_deg", "roll_deg",
-            "roll_sigma_deg"} <= set(head)
+            "roll_sigma_deg", "recon_status", "mag_heading_deg"} <= set(head)
     plain = tmp_path / "plain"
-    assert main(["ingest", card, "-o", str(plain), "--no-plots"]) == 0
+    assert main(["ingest", card, "-o", str(plain), "--no-plots", "--no-reconstruct"]) == 0
     doc2 = json.loads((plain / "flights.json").read_text())
     assert "release_speed_m_s" not in doc2["flights"][0] and "simulations" not in doc2
     assert not list(plain.glob("*trajectory*"))
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--disc", "no-such-disc", "--reconstruct"], "--disc: "),
-    (["--disc", DISC], "--disc needs --reconstruct"),
+    (["--disc", "no-such-disc", "--reconstruct"], "--disc: "),     # --reconstruct: a no-op
+    (["--disc", "no-such-disc"], "--disc: "),
+    (["--disc", DISC, "--no-reconstruct"], "--disc has no effect with --no-reconstruct"),
 ])
 def test_ingest_disc_mistakes_are_one_usage_line(argv, message, capsys):
     from host.cli import main

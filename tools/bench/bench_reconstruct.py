@@ -215,7 +215,11 @@ def real(path: str, args) -> int:
         print(line)
         rms = ", ".join(f"{k} {x:.3f}" for k, x in rc.residual_rms.items())
         print(f"       residual rms: {rms}; {rc.reason or 'fit ok'}; "
-              f"height {rc.observable['height_m']}")
+              f"height {rc.observable['height_m']}; heading {rc.observable['heading_rad']}")
+        if "field_inclination_rad" in v:
+            print(f"       field: dip {math.degrees(v['field_inclination_rad']):.1f} +- "
+                  f"{math.degrees(s['field_inclination_rad']):.1f} deg, "
+                  f"{1e6 * v['field_T']:.1f} uT, axial offset {1e6 * v['mag_bias_z_T']:+.1f} uT")
     return 0
 
 
