@@ -7,18 +7,22 @@ the air depends on it; the measured flight time bounds it from below, the
 catch cannot come after the landing). The heading is free (no wind: the
 flight does not depend on it). What is compared, per window of the flight
 (host.flight.airdata): the normal and in-plane specific force, the roll and
-pitch rates in the flight frame, and the spin (gz where it is not clipped,
-otherwise the spin estimate as a constraint on the simulated mean spin).
-These features do not depend on the spin phase, which the model cannot
-predict over a whole flight.
+pitch rates in the flight frame times the in-plane force, the turning of the
+in-plane force's line, the spin (gz where it is not clipped, otherwise the
+spin estimate as a constraint on the simulated mean spin) and, where the
+recording has a magnetometer, the field along the disc axis (n . B + offset,
+B and the offset solved linearly: it gives the throw's azimuth from magnetic
+north and the field's dip). These features do not depend on the spin phase,
+which the model cannot predict over a whole flight.
 
 The simulations are the rigid model's own equations (``host.sim.rigid.core_rates``
 with the disc's law) integrated by classic RK4 on a fixed grid, vectorised
 across columns: the base release and one column per perturbed parameter in
 one call, so each least-squares iteration costs one batch
-(``scipy.optimize.least_squares``, trust-region reflective, bounds). The start
-is the air data's speed and angle of attack at release with the best launch
-angle and roll of a coarse batch grid.
+(``scipy.optimize.least_squares``, dogbox, bounds; the best start of each
+sign of roll fitted side by side, stacked). The start is the air data's speed
+and angle of attack at release with the best launch angle and roll of a
+coarse batch grid.
 
 The covariance is (J^T J)^-1 of the sigma-weighted residuals, scaled by the
 reduced chi-square when that exceeds 1; a fit is flagged poor when the

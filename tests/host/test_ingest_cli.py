@@ -139,8 +139,11 @@ def test_plots_per_flight(tmp_path, capsys):
 
 
 def test_table_and_no_plots(synth_card, tmp_path, capsys):
+    """The table's own columns (without the reconstruction's, which test_reconstruct's
+    ingest test checks)."""
     card, truth = synth_card
-    code, out, _ = run(["ingest", str(card), "-o", str(tmp_path), "--no-plots"], capsys)
+    code, out, _ = run(["ingest", str(card), "-o", str(tmp_path), "--no-plots",
+                        "--no-reconstruct"], capsys)
     assert code == 0
     lines = out.splitlines()
     assert f"{len(truth['flights'])} flight(s)" in lines[0]

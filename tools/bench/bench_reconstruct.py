@@ -213,7 +213,8 @@ def real(path: str, args) -> int:
                      f" {math.degrees(t['pitch_rad']):.1f} {math.degrees(t['roll_rad']):.1f}"
                      f" {t['spin_rad_s']:.1f})")
         print(line)
-        rms = ", ".join(f"{k} {x:.3f}" for k, x in rc.residual_rms.items())
+        rms = ", ".join(f"{k[:-2]}_uT {1e6 * x:.2f}" if k.endswith("_T") else f"{k} {x:.3f}"
+                        for k, x in rc.residual_rms.items())
         print(f"       residual rms: {rms}; {rc.reason or 'fit ok'}; "
               f"height {rc.observable['height_m']}; heading {rc.observable['heading_rad']}")
         if "field_inclination_rad" in v:
