@@ -42,6 +42,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from host.flight.airdata import ACC_BIAS_SIGMA_MPS2, AirData, air_data
+from host.flight.reconstruct_mag import field_values, mag_fit, mag_measured, mag_rms
 from host.recording import Recording
 from host.sim.aero import ARRAY
 from host.sim.batch import initial_states
@@ -62,13 +63,6 @@ MIN_WINDOWS = 3
 FORCE_FLOOR_MPS2 = 0.05
 RATE_FLOOR_RAD_S = 0.01
 PHASE_FLOOR_RAD = 0.01
-#: floor of the magnetometer's window sigma (T) and the prior of its axial offset (T)
-MAG_FLOOR_T = 0.2e-6
-MAG_BIAS_SIGMA_T = 5e-6
-#: the throw's azimuth from magnetic north is reported when its sigma is below this (deg)
-MAG_HEADING_RESOLVED_DEG = 30.0
-#: fewest windows with a magnetometer reading for it to enter the fit
-MIN_MAG_WINDOWS = 5
 #: floor of the spin prior's sigma, relative (when gz is clipped)
 SPIN_PRIOR_REL = 0.005
 #: the other sign of roll is reported as not excluded within this chi-square difference
@@ -378,35 +372,6 @@ class _Problem:
         return np.concatenate(out)
 
 
-def mag_fit(mag: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The field along the disc axis is n(t) . B + b (b: the magnetometer's offset along
-    the axis): linear in the field B (world frame, heading 0 = the throw's direction)
-    and b for a simulated axis history n (n_windows, 3). Solved in closed form with the
-    offset's prior MAG_BIAS_SIGMA_T (without it, n_z ~ 1 makes B_z and b one number).
-    Returns the whitened residuals (one per window and the prior's), the estimate
-    (B_x, B_y, B_z, b) and its covariance given this axis history."""
-    ok = np.isfinite(mag[:, 0])
-    w = 1.0 / mag[ok, 1]
-    D = np.concatenate([axis[ok], np.ones((int(ok.sum()), 1))], axis=1) * w[:, None]
-    D = np.vstack([D, [0.0, 0.0, 0.0, 1.0 / MAG_BIAS_SIGMA_T]])
-    y = np.concatenate([mag[ok, 0] * w, [0.0]])
-    A = D.T @ D
-    cov = np.linalg.pinv(A)
-    beta = cov @ (D.T @ y)
-    return y - D @ beta, beta, cov
-
-
-def _mag_measured(f) -> np.ndarray | None:
-    """(n_windows, 2) field along the axis and its sigma (floored), or None when fewer
-    than MIN_MAG_WINDOWS windows have a reading."""
-    m = np.stack([f.mag_axial_T, np.hypot(f.mag_axial_sigma_T, MAG_FLOOR_T)], axis=1)
-    ok = np.isfinite(m).all(axis=1)
-    if np.count_nonzero(ok) < MIN_MAG_WINDOWS:
-        return None
-    m[~ok] = np.nan
-    return m
-
-
 def _measured(air: AirData) -> tuple[np.ndarray, np.ndarray]:
     """Measured features and sigmas (n_windows, 6): f_n, |f_x|, |f_x| p, |f_x| q, gz and
     the phase. The roll and pitch rates are taken times the in-plane force: where it
@@ -546,7 +511,7 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
                                                  SPIN_PRIOR_REL * abs(spin_rad_s)))
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
     prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
-                    _mag_measured(f) if use_mag else None)
+                    mag_measured(f) if use_mag else None)
     starts = _warm_start(prob, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
     sol, alt = _fit_pair(prob, starts)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
@@ -582,7 +547,7 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     win = prob.simulated(sol.x)
     observable["heading_rad"] = "not observable (no wind, no magnetometer): taken as 0"
     if prob.mag is not None:
-        _field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable)
+        field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable)
     diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
     # the rates' residuals back in rad/s (the fit compares them times |f_x|)
@@ -594,7 +559,7 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     if ph.size:
         rms["phase_step_rad"] = float(np.sqrt(np.mean(ph**2)))
     if prob.mag is not None:
-        rms["mag_axial_T"] = _mag_rms(prob.mag, win[:, 6:9])
+        rms["mag_axial_T"] = mag_rms(prob.mag, win[:, 6:9])
     on_bound = [k for k, v, lo, hi in zip(PARAMS, sol.x, _LO, _HI, strict=True)
                 if k != "height_m" and (v - lo < 1e-4 * (hi - lo) or hi - v < 1e-4 * (hi - lo))]
     reasons = []
@@ -615,51 +580,6 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
         values=values, sigmas=sigmas, observable=observable, residual_rms=rms, chi2_dof=chi2,
         n_windows=len(air.features), nfev=prob.nfev, elapsed_s=elapsed, measured_time_s=dur,
         air=air, cov=cov)
-
-
-def _mag_rms(mag: np.ndarray, axis: np.ndarray) -> float:
-    """rms of the field along the axis, measured minus n . B + b at the fit (T)."""
-    _, beta, _ = mag_fit(mag, axis)
-    ok = np.isfinite(mag[:, 0])
-    d = mag[ok, 0] - axis[ok] @ beta[:3] - beta[3]
-    return float(np.sqrt(np.mean(d**2)))
-
-
-def _field_values(mag: np.ndarray, axis: np.ndarray, scale: float, values: dict,
-                  sigmas: dict, observable: dict) -> None:
-    """The field the magnetometer's axis history gives (host.flight.reconstruct.mag_fit at
-    the fitted release): the throw's azimuth from magnetic north (clockwise, the
-    horizontal field's direction seen from the throw's +x), the field's inclination (dip,
-    + down) and the offset along the axis, with sigmas given the fitted axis history
-    (scaled like the release's by the reduced chi-square when above 1)."""
-    _, beta, cov = mag_fit(mag, axis)
-    cov = cov * scale
-    bx, by, bz, b0 = (float(v) for v in beta)
-    bh2 = bx * bx + by * by
-    bh = math.sqrt(bh2)
-    if bh2 > 0:
-        g_h = np.array([-by / bh2, bx / bh2, 0.0, 0.0])           # d atan2(by, bx)
-        B2 = bh2 + bz * bz
-        g_i = np.array([bx * bz / (bh * B2), by * bz / (bh * B2), -bh / B2, 0.0])
-    else:
-        g_h = g_i = np.full(4, np.nan)
-    values["mag_heading_rad"] = math.atan2(by, bx)
-    sigmas["mag_heading_rad"] = float(math.sqrt(max(float(g_h @ cov @ g_h), 0.0)))
-    values["field_inclination_rad"] = math.atan2(-bz, bh)
-    sigmas["field_inclination_rad"] = float(math.sqrt(max(float(g_i @ cov @ g_i), 0.0)))
-    values["field_T"] = math.sqrt(bh2 + bz * bz)
-    values["mag_bias_z_T"] = b0
-    sigmas["mag_bias_z_T"] = float(math.sqrt(max(cov[3, 3], 0.0)))
-    sh = sigmas["mag_heading_rad"]
-    if math.isfinite(sh) and sh < math.radians(MAG_HEADING_RESOLVED_DEG):
-        observable["heading_rad"] = (
-            f"from the magnetometer: the throw's azimuth from magnetic north "
-            f"{math.degrees(values['mag_heading_rad']) % 360:.0f} +- {math.degrees(sh):.0f} deg "
-            f"(the simulation's heading is still 0: without wind it does not matter)")
-    else:
-        observable["heading_rad"] = (
-            "not resolved by the magnetometer (the axis did not tilt enough against the "
-            "field): taken as 0")
 
 
 def reconstruct_flight(rec: Recording, flight, disc: DiscParams | str | None = None,
