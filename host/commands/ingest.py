@@ -3,7 +3,7 @@
 Argument parsing and one call of ``host.ingest.ingest``; what is printed and
 written is ``host.report`` (terminal, output, plots).
 
-Over the ~150-line guide for command modules (185 lines) because ingest has the
+Over the ~150-line guide for command modules (201 lines) because ingest has the
 most options of any command (card, CSV import, spin, release, simulation and
 reconstruction groups) and checks their ranges and combinations before the card
 is read; the parsing is all that is here.
