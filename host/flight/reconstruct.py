@@ -7,18 +7,22 @@ the air depends on it; the measured flight time bounds it from below, the
 catch cannot come after the landing). The heading is free (no wind: the
 flight does not depend on it). What is compared, per window of the flight
 (host.flight.airdata): the normal and in-plane specific force, the roll and
-pitch rates in the flight frame, and the spin (gz where it is not clipped,
-otherwise the spin estimate as a constraint on the simulated mean spin).
-These features do not depend on the spin phase, which the model cannot
-predict over a whole flight.
+pitch rates in the flight frame times the in-plane force, the turning of the
+in-plane force's line, the spin (gz where it is not clipped, otherwise the
+spin estimate as a constraint on the simulated mean spin) and, where the
+recording has a magnetometer, the field along the disc axis (n . B + offset,
+B and the offset solved linearly: it gives the throw's azimuth from magnetic
+north and the field's dip). These features do not depend on the spin phase,
+which the model cannot predict over a whole flight.
 
 The simulations are the rigid model's own equations (``host.sim.rigid.core_rates``
 with the disc's law) integrated by classic RK4 on a fixed grid, vectorised
 across columns: the base release and one column per perturbed parameter in
 one call, so each least-squares iteration costs one batch
-(``scipy.optimize.least_squares``, trust-region reflective, bounds). The start
-is the air data's speed and angle of attack at release with the best launch
-angle and roll of a coarse batch grid.
+(``scipy.optimize.least_squares``, dogbox, bounds; the best start of each
+sign of roll fitted side by side, stacked). The start is the air data's speed
+and angle of attack at release with the best launch angle and roll of a
+coarse batch grid.
 
 The covariance is (J^T J)^-1 of the sigma-weighted residuals, scaled by the
 reduced chi-square when that exceeds 1; a fit is flagged poor when the
@@ -32,11 +36,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from host.flight.airdata import ACC_BIAS_SIGMA_MPS2, AirData, air_data
+from host.flight.reconstruct_mag import field_values, mag_fit, mag_measured, mag_rms
 from host.recording import Recording
 from host.sim.aero import ARRAY
 from host.sim.batch import initial_states
@@ -61,6 +67,15 @@ PHASE_FLOOR_RAD = 0.01
 SPIN_PRIOR_REL = 0.005
 #: the other sign of roll is reported as not excluded within this chi-square difference
 AMBIGUOUS_DCHI2 = 4.0
+#: the RK4 grid: at most MAX_STEP_S, and NUTATION_STEP_RAD of the nutation per step (RK4
+#: damps the nutation above ~2 rad per step and the spin then drifts)
+MAX_STEP_S = 0.025
+NUTATION_STEP_RAD = 1.8
+#: most batches of the stacked pair's fit and of its polish
+PAIR_NFEV = 25
+POLISH_NFEV = 12
+#: release columns whose simulations are kept
+CACHE_ROWS = 8
 #: forward-difference steps of the dynamic parameters
 _STEPS = np.array([0.02, math.radians(0.1), math.radians(0.1), math.radians(0.1), 0.05])
 _LO = np.array([3.0, math.radians(-30), math.radians(-40), math.radians(-75), -300.0,
@@ -151,7 +166,7 @@ class Grid:
 def make_grid(t_lo: np.ndarray, t_hi: np.ndarray, t_end_s: float, spin_rad_s: float,
               p: RigidParams) -> Grid:
     nut = p.izz_kg_m2 / p.ixx_kg_m2 * max(abs(spin_rad_s), 1.0)
-    dt = min(0.025, 1.8 / nut)     # RK4 damps the nutation above ~2: the spin drifts
+    dt = min(MAX_STEP_S, NUTATION_STEP_RAD / nut)
     n = max(2, math.ceil(t_end_s / dt))
     dt = t_end_s / n
     t = np.arange(n + 1) * dt
@@ -203,9 +218,12 @@ def _features_of(Y: np.ndarray, out: np.ndarray,
     # above it; the phase follows the direction
     xf = xf * np.where(fx > 0.0, -1.0, 1.0)[..., None, :]
     yf = np.cross(n, xf, axis=-2)
-    return np.stack([np.sum(f * n, axis=-2), np.abs(fx),
-                     np.sum(wt * xf, axis=-2), np.sum(wt * yf, axis=-2), out[..., 6, :]],
-                    axis=-2), xf, n
+    # the rates are compared times the in-plane force's size (host.flight.reconstruct
+    # ._measured): the flight frame turns over where that force changes sign, and rates
+    # in it jump there, while |f_x| (p, q) does not
+    fa = np.abs(fx)
+    return np.stack([np.sum(f * n, axis=-2), fa, fa * np.sum(wt * xf, axis=-2),
+                     fa * np.sum(wt * yf, axis=-2), out[..., 6, :]], axis=-2), xf, n
 
 
 def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray:
@@ -213,6 +231,11 @@ def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray
     turn about it) minus the integrated spin, from release."""
     cr = np.cross(xf[:-1], xf[1:], axis=-2)
     turn = np.arctan2(np.sum(n[:-1] * cr, axis=-2), np.sum(xf[:-1] * xf[1:], axis=-2))
+    # the turn of the in-plane force's line, not of its direction: where the force
+    # changes sign (CX = 0) x turns over by pi, whose sign a perturbation can decide
+    # either way; mod pi the phase goes through it continuously (the residuals compare
+    # phases mod pi too)
+    turn = np.mod(turn + 0.5 * np.pi, np.pi) - 0.5 * np.pi
     spin = 0.5 * h * (r[:-1] + r[1:])
     out = np.zeros(r.shape)
     out[1:] = np.cumsum(turn - spin, axis=0)
@@ -221,9 +244,9 @@ def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray
 
 def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams) -> tuple[np.ndarray,
                                                                             np.ndarray]:
-    """Window-averaged features (n_windows, 6, N: those of _features_of and the phase at
-    the centres) and the height change at the grid's end (N,) for the (N_DYN, N) release
-    columns: classic RK4, fixed step."""
+    """Window-averaged features (n_windows, 9, N: those of _features_of, the phase at
+    the centres and the axis in the world frame, heading 0) and the height change at
+    the grid's end (N,) for the (N_DYN, N) release columns: classic RK4, fixed step."""
     Y = initial_states(_columns(x_dyn), p)
     h = grid.dt_s
     n_t = grid.t_s.size
@@ -245,7 +268,9 @@ def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams) -> tuple[np
         feats, xf, n = _features_of(states, rates, p)
     win = np.einsum("wt,tfn->wfn", grid.avg, feats)
     phase = grid.centre @ _phase(xf, n, rates[:, 6], h)
-    win = np.concatenate([win, phase[:, None]], axis=1)
+    axis = np.einsum("wt,tcn->wcn", grid.avg, states[:, 6:9])
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    win = np.concatenate([win, phase[:, None], axis], axis=1)
     return win, Y[2] - states[0, 2]
 
 
@@ -261,6 +286,7 @@ class _Problem:
     spin_prior: tuple[float, float] | None   # (mean spin, sigma) when gz is not used
     bias_sigma: float
     height_prior: tuple[float, float]
+    mag: np.ndarray | None = None         # (n_windows, 2): field along the axis and sigma
     nfev: int = 0
     _cache: dict = field(default_factory=dict)
 
@@ -270,33 +296,45 @@ class _Problem:
 
     def evaluate_many(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Residuals and forward-difference Jacobians at the rows of X, all simulated in
-        one batch (the base and one perturbed column per dynamic parameter each)."""
-        key = X.tobytes()
-        if key in self._cache:
-            return self._cache[key]
+        one batch (the base and one perturbed column per dynamic parameter each); the
+        simulations of the last few release columns are kept, so a row asked for again
+        (the solver's accepted point, the start of a polish) costs no batch."""
         m = N_DYN + 1
-        cols = np.repeat(X[:, :N_DYN].T, m, axis=1)
-        for s in range(X.shape[0]):
-            for j in range(N_DYN):
-                cols[j, s * m + j + 1] += _STEPS[j]
-        win, dz = simulate_features(cols, self.grid, self.p)
-        self.nfev += 1
+        keys = [x[:N_DYN].tobytes() for x in X]
+        sims = {k: self._cache[k] for k in keys if k in self._cache}
+        todo = [s for s, k in enumerate(keys) if k not in sims]
+        if todo:
+            cols = np.repeat(X[todo, :N_DYN].T, m, axis=1)
+            for s in range(len(todo)):
+                for j in range(N_DYN):
+                    cols[j, s * m + j + 1] += _STEPS[j]
+            win, dz = simulate_features(cols, self.grid, self.p)
+            self.nfev += 1
+            for s, row in enumerate(todo):
+                sims[keys[row]] = (win[:, :, s * m:(s + 1) * m], dz[s * m:(s + 1) * m])
+                self._cache[keys[row]] = sims[keys[row]]
+            while len(self._cache) > CACHE_ROWS:
+                self._cache.pop(next(iter(self._cache)))
         out = []
-        for s, x in enumerate(X):
-            b = s * m
-            r0 = self._residuals(x, win[:, :, b], dz[b])
+        for x, k in zip(X, keys, strict=True):
+            win, dz = sims[k]
+            r0 = self._residuals(x, win[:, :, 0], dz[0])
             J = np.empty((r0.size, x.size))
             for j in range(N_DYN):
-                J[:, j] = (self._residuals(x, win[:, :, b + j + 1], dz[b + j + 1]) - r0
-                           ) / _STEPS[j]
+                J[:, j] = (self._residuals(x, win[:, :, j + 1], dz[j + 1]) - r0) / _STEPS[j]
             for j in (5, 6):                 # bias and height: no simulation needed
                 e = np.zeros_like(x)
                 e[j] = 1e-3
-                J[:, j] = (self._residuals(x + e, win[:, :, b], dz[b]) - r0) / 1e-3
+                J[:, j] = (self._residuals(x + e, win[:, :, 0], dz[0]) - r0) / 1e-3
             out.append((r0, J))
-        self._cache.clear()
-        self._cache[key] = out
         return out
+
+    def simulated(self, x: np.ndarray) -> np.ndarray:
+        """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
+        key = x[:N_DYN].tobytes()
+        if key not in self._cache:
+            self.evaluate_many(x[None, :])
+        return self._cache[key][0][:, :, 0]
 
     def _phase_residuals(self, sim_phase: np.ndarray, raw: bool = False) -> np.ndarray:
         """The change of the measured phase from window to window against the simulated
@@ -308,11 +346,13 @@ class _Problem:
             return np.zeros(0)
         a, b = ok[:-1], ok[1:]
         d = (m[b] - m[a]) - (sim_phase[b] - sim_phase[a])
+        # mod pi: the measured in-plane force turns over where CX changes sign, as the
+        # simulated line does not (_phase)
         if raw:
-            return np.angle(np.exp(1j * d))
-        # sin: periodic and smooth (a wrapped difference jumps at +-pi, which made the
-        # forward differences, and so the sigmas, absurd for an outlying window)
-        return np.sin(d) / np.hypot(self.sig[a, 5], self.sig[b, 5])
+            return 0.5 * np.angle(np.exp(2j * d))
+        # sin: periodic and smooth (a wrapped difference jumps, which made the forward
+        # differences, and so the sigmas, absurd for an outlying window)
+        return 0.5 * np.sin(2.0 * d) / np.hypot(self.sig[a, 5], self.sig[b, 5])
 
     def _residuals(self, x: np.ndarray, sim: np.ndarray, dz: float) -> np.ndarray:
         pred = sim[:, :5].copy()
@@ -322,6 +362,8 @@ class _Problem:
         if self.spin_prior is not None:
             mean_spin = float(np.mean(sim[:, 4]))
             out.append(np.array([(mean_spin - self.spin_prior[0]) / self.spin_prior[1]]))
+        if self.mag is not None:
+            out.append(mag_fit(self.mag, sim[:, 6:9])[0])
         h0, sh = self.height_prior
         # catch <= landing: the disc is still above the ground at the catch
         above = x[6] + dz
@@ -331,13 +373,24 @@ class _Problem:
 
 
 def _measured(air: AirData) -> tuple[np.ndarray, np.ndarray]:
+    """Measured features and sigmas (n_windows, 6): f_n, |f_x|, |f_x| p, |f_x| q, gz and
+    the phase. The roll and pitch rates are taken times the in-plane force: where it
+    vanishes the flight frame's direction, and so what p and q mean, is undefined, and
+    the product goes through zero smoothly (its sigma: |f_x| times the rates' sigma,
+    which includes the direction's uncertainty sigma_|A| / |A|, and |(p, q)| times
+    the force's)."""
     f = air.features
-    meas = np.stack([f.f_normal_mps2, f.f_inplane_mps2, f.p_rad_s, f.q_rad_s, f.spin_rad_s,
+    fa = f.f_inplane_mps2
+    # and the size of the in-plane force known to its floored sigma: times |(p, q)|
+    s_pq = np.hypot(fa * np.hypot(f.pq_sigma_rad_s, RATE_FLOOR_RAD_S),
+                    np.hypot(f.p_rad_s, f.q_rad_s) * np.hypot(f.f_inplane_sigma_mps2,
+                                                               FORCE_FLOOR_MPS2))
+    meas = np.stack([f.f_normal_mps2, fa, fa * f.p_rad_s, fa * f.q_rad_s, f.spin_rad_s,
                      f.phase_rad], axis=1)
     sig = np.stack([np.hypot(f.f_normal_sigma_mps2, FORCE_FLOOR_MPS2),
                     np.hypot(f.f_inplane_sigma_mps2, FORCE_FLOOR_MPS2),
-                    np.hypot(f.pq_sigma_rad_s, RATE_FLOOR_RAD_S),
-                    np.hypot(f.pq_sigma_rad_s, RATE_FLOOR_RAD_S),
+                    np.hypot(s_pq, RATE_FLOOR_RAD_S * FORCE_FLOOR_MPS2),
+                    np.hypot(s_pq, RATE_FLOOR_RAD_S * FORCE_FLOOR_MPS2),
                     np.hypot(f.spin_sigma_rad_s, RATE_FLOOR_RAD_S),
                     np.hypot(f.phase_sigma_rad, PHASE_FLOOR_RAD)], axis=1)
     bad = ~(np.isfinite(sig) & (sig > 0))
@@ -379,16 +432,11 @@ def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.nd
     return starts
 
 
-def _fit(prob: _Problem, x0: np.ndarray, max_nfev: int = 30):
-    return least_squares(lambda x: prob.evaluate(x)[0], x0, jac=lambda x: prob.evaluate(x)[1],
-                         bounds=(_LO, _HI), x_scale="jac", method="dogbox", xtol=1e-5,
-                         ftol=1e-4, max_nfev=max_nfev)
-
-
 def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
     """Both starts fitted as one least-squares problem (stacked parameters, block-diagonal
-    Jacobian: one batch per iteration for both), then the better one polished alone.
-    Returns (best, other) as (x, cost) pairs and the polish's solver result."""
+    Jacobian: one batch per iteration for both), then both polished the same way.
+    Returns the better one's solver result (x, cost, status, message) and the other's
+    (x, cost)."""
     k = len(PARAMS)
 
     def split(z):
@@ -406,11 +454,18 @@ def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
 
     z0 = np.concatenate(starts)
     sol = least_squares(fun, z0, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
-                        x_scale="jac", method="dogbox", xtol=1e-4, ftol=1e-3, max_nfev=25)
-    X = split(sol.x)
+                        x_scale="jac", method="dogbox", xtol=1e-4, ftol=1e-3, max_nfev=PAIR_NFEV)
+    # both polished, stacked again: a start of the right roll sign that was behind when
+    # the pair stopped (its tolerances are on the sum of both costs) gets its chance, at
+    # the batches of polishing one
+    pol = least_squares(fun, sol.x, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
+                        x_scale="jac", method="dogbox", xtol=1e-5, ftol=1e-5,
+                        max_nfev=POLISH_NFEV)
+    X = split(pol.x)
     costs = [0.5 * float(np.dot(r, r)) for r, _ in prob.evaluate_many(X)]
     order = np.argsort(costs)
-    best = _fit(prob, X[order[0]], max_nfev=12)
+    best = SimpleNamespace(x=X[order[0]], cost=costs[order[0]], status=pol.status,
+                           message=pol.message)
     return best, (X[order[1]], costs[order[1]])
 
 
@@ -419,9 +474,11 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
                 env: Environment | None = None, trim_s: float = 0.1,
                 height_prior_m: tuple[float, float] = HEIGHT_PRIOR_M,
                 acc_bias_sigma_mps2: float = ACC_BIAS_SIGMA_MPS2,
-                offset_m=None) -> Reconstruction:
+                offset_m=None, use_mag: bool = True) -> Reconstruction:
     """Fit the release state of the flight released at ``release_s`` and caught (or
-    landed) at ``catch_s`` in ``rec`` (disc frame, gyro bias removed)."""
+    landed) at ``catch_s`` in ``rec`` (disc frame, gyro bias removed); the
+    magnetometer's axis measurement enters where the recording has one (and
+    ``use_mag``)."""
     t0 = time.perf_counter()
     dur = catch_s - release_s
     skip = _skipped_factory(dur)
@@ -453,7 +510,8 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
     prior = None if use_gz else (spin_rad_s, max(spin_sigma_rad_s,
                                                  SPIN_PRIOR_REL * abs(spin_rad_s)))
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
-    prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m)
+    prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
+                    mag_measured(f) if use_mag else None)
     starts = _warm_start(prob, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
     sol, alt = _fit_pair(prob, starts)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
@@ -469,7 +527,10 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
             alt=None) -> Reconstruction:
     r, J = prob.evaluate(sol.x)
     n_meas = int(np.count_nonzero(np.isfinite(prob.meas)))
-    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1, 1)
+    n_mag = 0 if prob.mag is None else int(np.count_nonzero(np.isfinite(prob.mag[:, 0])))
+    # the magnetometer: its windows and the offset's prior, less B (3) and the offset
+    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1 + (n_mag - 3 if n_mag else 0),
+              1)
     chi2 = float(np.dot(r, r)) / dof
     cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -483,15 +544,22 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
         sigmas["height_m"] = sh          # nothing but the prior: not scaled by the fit
     else:
         observable["height_m"] = "bounded by the flight time"
-    observable["heading_rad"] = "not observable (no wind): taken as 0"
-    win, _ = simulate_features(sol.x[:N_DYN, None], prob.grid, prob.p)
-    diff = prob.meas[:, :5] - win[:, :5, 0] - np.array([sol.x[5], 0, 0, 0, 0])
+    win = prob.simulated(sol.x)
+    observable["heading_rad"] = "not observable (no wind, no magnetometer): taken as 0"
+    if prob.mag is not None:
+        field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable)
+    diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
+    # the rates' residuals back in rad/s (the fit compares them times |f_x|)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        diff[:, 2:4] /= prob.meas[:, 1:2]
     rms = {nm: float(np.sqrt(np.nanmean(diff[:, k] ** 2)))
            for k, nm in enumerate(names) if np.any(np.isfinite(diff[:, k]))}
-    ph = prob._phase_residuals(win[:, 5, 0], raw=True)
+    ph = prob._phase_residuals(win[:, 5], raw=True)
     if ph.size:
         rms["phase_step_rad"] = float(np.sqrt(np.mean(ph**2)))
+    if prob.mag is not None:
+        rms["mag_axial_T"] = mag_rms(prob.mag, win[:, 6:9])
     on_bound = [k for k, v, lo, hi in zip(PARAMS, sol.x, _LO, _HI, strict=True)
                 if k != "height_m" and (v - lo < 1e-4 * (hi - lo) or hi - v < 1e-4 * (hi - lo))]
     reasons = []

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from host.flight.reconstruct import predict, reconstruct, reconstruct_flight
-from host.flight.reconstruct_synth import synthetic_flight
+from host.flight.reconstruct_synth import synthetic_flight, with_sensor
 from host.flight.release import measure_flight
 from host.sim.types import ReleaseState
 
@@ -62,13 +62,45 @@ def test_a_backhand_is_reconstructed_within_tolerance_and_sigma(backhand):
     _check(rc, rel)
     # the spin is fitted too, and what the data cannot see is said
     assert rc.values["spin_rad_s"] == pytest.approx(rel.spin_rad_s, rel=0.01)
-    assert "not observable" in rc.observable["heading_rad"]
+    # with the magnetometer the throw's azimuth from magnetic north is measured (the
+    # synthesiser's field: 20 deg from the throw's direction, dip 60 deg)
+    assert "magnetic north" in rc.observable["heading_rad"]
+    assert abs(math.degrees(rc.values["mag_heading_rad"]) - 20.0) < 3 * math.degrees(
+        rc.sigmas["mag_heading_rad"]) + 0.5
+    assert abs(math.degrees(rc.values["field_inclination_rad"]) - 60.0) < 3 * math.degrees(
+        rc.sigmas["field_inclination_rad"]) + 0.5
     assert rc.residual_rms["f_normal_mps2"] < 0.3
     assert rc.chi2_dof < 3.0
     # the prediction from the fitted state lands when the recording says it did
     fl = predict(rc, disc=DISC)
     assert fl is not None and fl.landed
     assert fl.t_s[-1] == pytest.approx(sf.landing_s, rel=0.05)
+
+
+def test_without_a_magnetometer_the_release_is_reconstructed_and_heading_left_open():
+    rel = _release(roll_deg=-6.0)
+    sf = synthetic_flight(rel, 100.0, disc=DISC, seed=5, sensor=with_sensor(mag_present=False))
+    assert sf.recording.mag_T is None
+    rc = reconstruct_flight(sf.recording, _measured(sf), disc=DISC)
+    _check(rc, rel)
+    assert "not observable" in rc.observable["heading_rad"]
+    assert "mag_heading_rad" not in rc.values and "mag_axial_T" not in rc.residual_rms
+
+
+def test_the_magnetometer_enters_the_fit_where_present(backhand):
+    """The field along the axis is fitted (its residual is at the sensor's noise level) and
+    it adds information: the angles' sigmas do not grow and the fit with it is no worse
+    against the truth than the fit without (use_mag=False on the same recording)."""
+    rel, sf = backhand
+    fr = _measured(sf)
+    with_mag = reconstruct_flight(sf.recording, fr, disc=DISC)
+    without = reconstruct_flight(sf.recording, fr, disc=DISC, use_mag=False)
+    assert with_mag.residual_rms["mag_axial_T"] < 0.5e-6
+    assert "mag_axial_T" not in without.residual_rms
+    for name in ("pitch_rad", "roll_rad"):
+        assert with_mag.sigmas[name] <= without.sigmas[name] * 1.05
+    _check(with_mag, rel)
+    _check(without, rel)
 
 
 def test_mirror_throw_gives_the_mirrored_release():
@@ -136,10 +168,11 @@ def test_the_angle_of_attack_sigma_uses_the_correlation(backhand):
     assert rc.aoa_sigma_rad < min(rc.sigmas["launch_angle_rad"], rc.sigmas["pitch_rad"]) * 1.01
 
 
-def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
-    """host ingest --reconstruct on the example card: the release fields with sigma in
-    flights.csv and the JSON, a trajectory plot per fitted flight, predicted against
-    measured time; without --reconstruct none of it appears."""
+def test_ingest_reconstructs_by_default_with_fields_plots_and_predictions(tmp_path, capsys):
+    """host ingest on the example card (reconstruction on by default): the release fields
+    with sigma in flights.csv and the JSON, the fit's status in the table, a trajectory
+    plot per fitted flight, predicted against measured time; --no-reconstruct: none of it.
+    """
     import csv
     import json
 
@@ -148,8 +181,8 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
     card = str(Path(__file__).parents[2] / "examples" / "card.txt")
     # the disc the example's flights were made with (the wind-tunnel disc since issue 15)
     truth = json.loads(Path(card).with_suffix(".truth.json").read_text())
-    disc = truth["disc"]
-    assert main(["ingest", card, "--reconstruct", "--disc", disc, "-o", str(out), "--json"]) == 0
+    assert main(["ingest", card, "--disc", truth["disc"], "-o", str(out)]) == 0
+    table = capsys.readouterr().out.splitlines()
     doc = json.loads((out / "flights.json").read_text())
     rows = doc["flights"]
     fitted = [r for r in rows if r["recon_status"] in ("ok", "poor")]
@@ -158,7 +191,10 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
         assert 5.0 < r["release_speed_m_s"] < 30.0 and r["release_speed_sigma_m_s"] > 0
         assert r["launch_angle_sigma_deg"] > 0 and r["roll_sigma_deg"] > 0
         assert r["release_height_note"] in ("prior", "bounded by the flight time")
+        assert r["heading_note"]
         assert (out / f"flight_{r['index']:03d}_trajectory.png").stat().st_size > 1000
+    # the card has a magnetometer: its field enters the fits
+    assert any(r["field_inclination_deg"] is not None for r in fitted)
     skipped = [r for r in rows if r["recon_status"] == "skipped"]
     assert all(r["release_speed_m_s"] is None and r["recon_note"] for r in skipped)
     # the hammer: not upright (with the wind-tunnel disc it flies near edge-on, 12-41 deg
@@ -171,20 +207,27 @@ def test_ingest_reconstruct_adds_fields_plots_and_predictions(tmp_path):
         d = sims[r["index"]]
         assert d["predicted_time_s"] == pytest.approx(r["predicted_time_s"])
         assert d["measured_time_s"] == pytest.approx(r["duration_s"], abs=1e-6)
+    # the table's last column is the fit's status, a poor one in capitals
+    head = table[1].split()
+    assert head[-1] == "fit"
+    label = {"ok": "ok", "poor": "POOR", "skipped": "skip"}
+    body = {int(line.split()[0]): line.split()[-1] for line in table[3:3 + len(rows)]}
+    assert body == {r["index"]: label[r["recon_status"]] for r in rows}
     with open(out / "flights.csv", newline="") as f:
         head = next(csv.reader(f))
     assert {"release_speed_m_s", "launch_angle_deg", "pitch_deg", "aoa_deg", "roll_deg",
-            "roll_sigma_deg"} <= set(head)
+            "roll_sigma_deg", "recon_status", "mag_heading_deg"} <= set(head)
     plain = tmp_path / "plain"
-    assert main(["ingest", card, "-o", str(plain), "--no-plots"]) == 0
+    assert main(["ingest", card, "-o", str(plain), "--no-plots", "--no-reconstruct"]) == 0
     doc2 = json.loads((plain / "flights.json").read_text())
     assert "release_speed_m_s" not in doc2["flights"][0] and "simulations" not in doc2
     assert not list(plain.glob("*trajectory*"))
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--disc", "no-such-disc", "--reconstruct"], "--disc: "),
-    (["--disc", DISC], "--disc needs --reconstruct"),
+    (["--disc", "no-such-disc", "--reconstruct"], "--disc: "),     # --reconstruct: a no-op
+    (["--disc", "no-such-disc"], "--disc: "),
+    (["--disc", DISC, "--no-reconstruct"], "--disc has no effect with --no-reconstruct"),
 ])
 def test_ingest_disc_mistakes_are_one_usage_line(argv, message, capsys):
     from host.cli import main
