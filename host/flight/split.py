@@ -427,6 +427,7 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
         return None
     # misses[m] for the fit starting at local sample m (m >= 4): predictions of m - 1, m - 2
     done: list[float] = []          # the walk's misses so far, sorted
+    last: list[float] = []          # ... and in walk order
     for m in range(i_far - (lo - 2), 3, -1):
         d1, d2 = float(misses[m, 0]), float(misses[m, 1])
         q = len(done)
@@ -434,11 +435,18 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
             med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
             if q == _WALK_REF and med > _WALK_BAD * floor:
                 return None         # the free-flight model does not describe this flight
-            thr = max(_WALK_K * med, floor)
-            if d1 > thr and d2 > thr:
+            # the air force changes fastest just after the release: near it the model
+            # misses by more than deep in flight, so the scale is the larger of the
+            # walk's median miss and the median of its last _WALK_REF misses
+            thr = max(_WALK_K * max(med, float(np.median(last[-_WALK_REF:]))), floor)
+            # the fit that also holds the sample before (in the hand, if m is the first
+            # free-flight sample) must miss too: a single outlying sample at the fit's
+            # start tilts that one fit's extrapolation only
+            if d1 > thr and d2 > thr and (m - 1 < 4 or float(misses[m - 1].max()) > thr):
                 j = lo - 2 + m      # first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
         bisect.insort(done, d1)
+        last.append(d1)
     return None
 
 

@@ -17,6 +17,7 @@ motion (slower: the spin estimators run too).
     python tools/bench/bench_release.py                # 5 rates x 10 cards x 4 throws
     python tools/bench/bench_release.py --cards 3      # quicker
     python tools/bench/bench_release.py --wobble       # and the wobble table
+    python tools/bench/bench_release.py --disc ultrastar-hummel   # another simulated disc
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import os
 import sys
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 
@@ -39,8 +40,8 @@ from host.flight.release import gyro_bias, measure_flight, without_gyro_bias
 from host.flight.split import split_flights
 from host.flight.wobble import estimate_wobble
 from host.recording import Recording
+from host.sim.discs import DEFAULT_DISC, list_discs
 from host.synth import SensorModel, SynthConfig
-from host.synth.generate import make_truth
 from host.synth.output import write_card
 from host.synth.sensor import make_schedule, measure
 from host.synth.session import build_session, plan_session
@@ -68,7 +69,7 @@ def _true_wxy(motion, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
     return motion.t_s[sel], np.hypot(w[:, 0], w[:, 1])
 
 
-def make_card(rate: float, seed: int, n_throws: int):
+def make_card(rate: float, seed: int, n_throws: int, disc: str = DEFAULT_DISC):
     """(recording, truth dict, session, draw) of one synthetic card; the recording as
     ingest has it (gyro bias off, plateau clips marked)."""
     d = _draw(seed)
@@ -80,12 +81,13 @@ def make_card(rate: float, seed: int, n_throws: int):
     plan = replace(plan, throws=tuple(replace(th, swing_s=th.swing_s * d["swing_scale"])
                                       for th in plan.throws))
     sess = build_session(plan, dt_s=cfg.dt_s, gyro_limit_rad_s=cfg.sensor.gyro_clip_rad_s[1],
-                         t0_s=cfg.power_up_s)
+                         t0_s=cfg.power_up_s, disc=disc)
     rng = np.random.default_rng(cfg.seed * 1000003 + 17)
     sched = make_schedule(cfg.power_up_s, sess.t_end_s, rate, rng, jitter_ms=cfg.jitter_ms,
                           drop_per_min=cfg.drop_per_min)
     samples = measure(sess.motion, sched, cfg.sensor, rng)
-    truth = make_truth(cfg, sess, samples, None)
+    # the session's own flight truth (what the truth file records, before its clip count)
+    truth = {"flights": [asdict(f) for f in sess.flights]}
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "card.txt")
         write_card(path, samples, cfg.sensor, rate, writer="python")
@@ -109,8 +111,8 @@ def _true_estimate(motion, t0: float, t1: float):
 
 
 def _card(job) -> list[dict]:
-    rate, seed, n_throws, do_wobble = job
-    rec, truth, sess, d = make_card(rate, seed, n_throws)
+    rate, seed, n_throws, do_wobble, disc = job
+    rec, truth, sess, d = make_card(rate, seed, n_throws, disc)
     t0 = time.process_time()
     segs = split_flights(rec)
     t_split = time.process_time() - t0
@@ -229,14 +231,16 @@ def main(argv=None) -> int:
     ap.add_argument("--throws", type=int, default=4, help="throws per card")
     ap.add_argument("--wobble", action="store_true", help="also the wobble table")
     ap.add_argument("--rates", type=float, nargs="*", default=list(RATES))
+    ap.add_argument("--disc", default=DEFAULT_DISC, choices=list_discs(),
+                    help=f"the simulator's disc (default {DEFAULT_DISC})")
     args = ap.parse_args(argv)
-    jobs = [(float(rate), 3000 + 17 * k + int(rate), args.throws, args.wobble)
+    jobs = [(float(rate), 3000 + 17 * k + int(rate), args.throws, args.wobble, args.disc)
             for rate in args.rates for k in range(args.cards)]
     w0, c0 = time.perf_counter(), time.process_time()
     rows = [r for job in jobs for r in _card(job)]
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    print(f"release benchmark: {len(jobs)} cards, {len(rows)} throws, {wall:.0f} s wall, "
-          f"{cpu:.0f} s CPU; split_flights CPU per card median "
+    print(f"release benchmark: disc {args.disc}, {len(jobs)} cards, {len(rows)} throws, "
+          f"{wall:.0f} s wall, {cpu:.0f} s CPU; split_flights CPU per card median "
           f"{1000 * np.median([r['t_split'] for r in rows]):.1f} ms; load {os.getloadavg()[0]:.1f}")
     _print_release(rows)
     if args.wobble:
