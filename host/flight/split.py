@@ -375,15 +375,17 @@ def _steady(gz: np.ndarray, sign: int, tol: float) -> bool:
     return float(np.sqrt(np.mean(resid * resid))) <= tol * float(np.mean(y))
 
 
-def _turn_rate(t, acc, gz, clip):
+def _turn_rate(t, acc, gz, clip, flight_from=0):
     """The disc's rotation rate about its axis per sample: gz, and where gz is clipped
     the turning rate of the accelerometer's x/y vector between samples (the in-flight
     force is nearly fixed in the non-spinning frame, so in the disc frame it turns at
     minus the spin; differences remove what is fixed in the disc frame, such as the
-    centripetal term of an off-axis sensor), at least the clip level with gz's sign."""
+    centripetal term of an off-axis sensor), at least the clip level with gz's sign.
+    The turning is measured on samples ``flight_from`` on only: the hand's steps before
+    the release are tens of m/s^2 and would set it (a 40 rad/s spin came out 58.6)."""
     if not clip.any():
         return gz
-    z = acc[:, 0] + 1j * acc[:, 1]
+    z = acc[flight_from:, 0] + 1j * acc[flight_from:, 1]
     d = np.diff(z)
     step = float(np.median(np.diff(t)))
     w_hat = -float(np.angle(np.sum(d[1:] * np.conj(d[:-1])))) / step
@@ -419,7 +421,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
         return None
     a = acc[lo - 2:i_far + na]
     tt = t[lo - 2:i_far + na]
-    w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na])
+    # the turning rate where gz clips: from the flight well after the edge rule's release
+    w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na],
+                   flight_from=(i0 + i_far) // 2 - (lo - 2))
     phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(tt))])
     try:
         misses = _walk_misses(tt - tt[(tt.size - 1) // 2], a, np.exp(-1j * phi), na)

@@ -26,14 +26,15 @@ from host.synth.sensor import make_schedule, measure
 from host.synth.session import build_session, plan_session
 
 
-def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, sensor):
+def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, sensor,
+          disc: str):
     """(recording as ingest has it, truth flights) of a session with stretched swings."""
     cfg = SynthConfig(seed=seed, kinds=kinds, rate_hz=rate, sensor=sensor.for_rate(rate))
     plan = plan_session(seed, kinds=kinds)
     plan = replace(plan, throws=tuple(replace(th, swing_s=th.swing_s * swing_scale)
                                       for th in plan.throws))
     sess = build_session(plan, gyro_limit_rad_s=cfg.sensor.gyro_clip_rad_s[1],
-                         t0_s=cfg.power_up_s)
+                         t0_s=cfg.power_up_s, disc=disc)
     rng = np.random.default_rng(seed)
     sched = make_schedule(cfg.power_up_s, sess.t_end_s, rate, rng, jitter_ms=cfg.jitter_ms,
                           drop_per_min=cfg.drop_per_min)
@@ -46,15 +47,18 @@ def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, se
     return with_plateau_clips(rec), sess.flights
 
 
+# the wind-tunnel disc (the synthesiser's default) has the larger and faster-changing
+# air force just after the release; the walk was first measured on Hummel's
+@pytest.mark.parametrize("disc", ["ultrastar-potts-crowther", "ultrastar-hummel"])
 @pytest.mark.parametrize(("rate", "seed", "clip"), [
     (400.0, 11, None),
     (400.0, 12, (-1907.0, 2300.0)),      # clips below full scale at one sign, unflagged
     (200.0, 13, None),
     (100.0, 14, (-1960.0, 1960.0)),
 ])
-def test_release_within_two_samples_when_the_taper_spans_many(rate, seed, clip):
+def test_release_within_two_samples_when_the_taper_spans_many(rate, seed, clip, disc):
     sensor = replace(SensorModel(), offset_m=(0.012, -0.02, 0.006), gyro_clip_dps=clip)
-    rec, truth = _card(rate, seed, ("slow", "backhand_long", "forehand"), 1.5, sensor)
+    rec, truth = _card(rate, seed, ("slow", "backhand_long", "forehand"), 1.5, sensor, disc)
     segs = split_flights(rec)
     assert len(segs) == len(truth)
     err = np.array([(s.release_s - tf.release_t_s) * rate
