@@ -60,7 +60,8 @@ _WALK_SEARCH_S = 0.15
 _WALK_FIT_S = 0.04
 _WALK_MIN_N = 8
 #: a sample leaves free flight when its deviation from the model exceeds this many times
-#: the median deviation of the walk's steps so far (at least _WALK_REF of them)
+#: the median deviation of the walk's steps so far (at least _WALK_REF of them), or of its
+#: last _WALK_REF steps where that is larger
 _WALK_K = 8.0
 #: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
 #: this many times the floor (0.1 g): the model does not describe the flight (in the
@@ -408,7 +409,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     the edge rule's release ``i0``, the model is fitted to the next
     ``_WALK_FIT_S`` of samples and the two samples before them predicted; the
     walk steps back one sample at a time until both predictions miss by more
-    than ``_WALK_K`` times the median miss of the walk so far (and ``floor``):
+    than ``_WALK_K`` times the median miss of the walk so far, or of its last
+    ``_WALK_REF`` steps where larger (the air force changes fastest just after
+    the release, and the model misses more there), and ``floor``:
     the sample just before the fit felt the hand. The release is half-way
     between it and the first free-flight sample. Whether the hand's force
     tapers to zero (a kink) or stops at once (a step), the first sample it
@@ -443,10 +446,7 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
             # misses by more than deep in flight, so the scale is the larger of the
             # walk's median miss and the median of its last _WALK_REF misses
             thr = max(_WALK_K * max(med, float(np.median(last[-_WALK_REF:]))), floor)
-            # the fit that also holds the sample before (in the hand, if m is the first
-            # free-flight sample) must miss too: a single outlying sample at the fit's
-            # start tilts that one fit's extrapolation only
-            if d1 > thr and d2 > thr and (m - 1 < 4 or float(misses[m - 1].max()) > thr):
+            if d1 > thr and d2 > thr:
                 j = lo - 2 + m      # first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
         bisect.insort(done, d1)
