@@ -60,7 +60,8 @@ _WALK_SEARCH_S = 0.15
 _WALK_FIT_S = 0.04
 _WALK_MIN_N = 8
 #: a sample leaves free flight when its deviation from the model exceeds this many times
-#: the median deviation of the walk's steps so far (at least _WALK_REF of them)
+#: the median deviation of the walk's steps so far (at least _WALK_REF of them), or of its
+#: last _WALK_REF steps where that is larger
 _WALK_K = 8.0
 #: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
 #: this many times the floor (0.1 g): the model does not describe the flight (in the
@@ -375,15 +376,17 @@ def _steady(gz: np.ndarray, sign: int, tol: float) -> bool:
     return float(np.sqrt(np.mean(resid * resid))) <= tol * float(np.mean(y))
 
 
-def _turn_rate(t, acc, gz, clip):
+def _turn_rate(t, acc, gz, clip, flight_from=0):
     """The disc's rotation rate about its axis per sample: gz, and where gz is clipped
     the turning rate of the accelerometer's x/y vector between samples (the in-flight
     force is nearly fixed in the non-spinning frame, so in the disc frame it turns at
     minus the spin; differences remove what is fixed in the disc frame, such as the
-    centripetal term of an off-axis sensor), at least the clip level with gz's sign."""
+    centripetal term of an off-axis sensor), at least the clip level with gz's sign.
+    The turning is measured on samples ``flight_from`` on only: the hand's steps before
+    the release are tens of m/s^2 and would set it (a 40 rad/s spin came out 58.6)."""
     if not clip.any():
         return gz
-    z = acc[:, 0] + 1j * acc[:, 1]
+    z = acc[flight_from:, 0] + 1j * acc[flight_from:, 1]
     d = np.diff(z)
     step = float(np.median(np.diff(t)))
     w_hat = -float(np.angle(np.sum(d[1:] * np.conj(d[:-1])))) / step
@@ -406,7 +409,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     the edge rule's release ``i0``, the model is fitted to the next
     ``_WALK_FIT_S`` of samples and the two samples before them predicted; the
     walk steps back one sample at a time until both predictions miss by more
-    than ``_WALK_K`` times the median miss of the walk so far (and ``floor``):
+    than ``_WALK_K`` times the median miss of the walk so far, or of its last
+    ``_WALK_REF`` steps where larger (the air force changes fastest just after
+    the release, and the model misses more there), and ``floor``:
     the sample just before the fit felt the hand. The release is half-way
     between it and the first free-flight sample. Whether the hand's force
     tapers to zero (a kink) or stops at once (a step), the first sample it
@@ -419,7 +424,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
         return None
     a = acc[lo - 2:i_far + na]
     tt = t[lo - 2:i_far + na]
-    w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na])
+    # the turning rate where gz clips: from the flight well after the edge rule's release
+    w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na],
+                   flight_from=(i0 + i_far) // 2 - (lo - 2))
     phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(tt))])
     try:
         misses = _walk_misses(tt - tt[(tt.size - 1) // 2], a, np.exp(-1j * phi), na)
@@ -427,6 +434,7 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
         return None
     # misses[m] for the fit starting at local sample m (m >= 4): predictions of m - 1, m - 2
     done: list[float] = []          # the walk's misses so far, sorted
+    last: list[float] = []          # ... and in walk order
     for m in range(i_far - (lo - 2), 3, -1):
         d1, d2 = float(misses[m, 0]), float(misses[m, 1])
         q = len(done)
@@ -434,11 +442,15 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
             med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
             if q == _WALK_REF and med > _WALK_BAD * floor:
                 return None         # the free-flight model does not describe this flight
-            thr = max(_WALK_K * med, floor)
+            # the air force changes fastest just after the release: near it the model
+            # misses by more than deep in flight, so the scale is the larger of the
+            # walk's median miss and the median of its last _WALK_REF misses
+            thr = max(_WALK_K * max(med, float(np.median(last[-_WALK_REF:]))), floor)
             if d1 > thr and d2 > thr:
                 j = lo - 2 + m      # first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
         bisect.insort(done, d1)
+        last.append(d1)
     return None
 
 
