@@ -12,7 +12,8 @@ re-checksummed, so they are VALID card lines: the interesting bugs hide behind a
 valid checksum.
 
 Each card is read with ``host.card.read_card`` (anything but ``CardError`` is a
-failure) and run through ``host ingest CARD --json --no-plots`` in-process (the
+failure) and run through ``host ingest CARD --json --no-plots --no-reconstruct``
+in-process (the
 command's own ``run``: ``host.ingest.ingest``, ``document`` and the JSON
 printing under ``host.jsonout``'s guard; anything but ``IngestError``, which the
 command turns into exit code 1, is a failure). Under ``--json`` the standard
@@ -325,12 +326,16 @@ _ARGS: dict = {}
 
 
 def _ingest_args(path: str, extra: tuple[str, ...] = ()):
-    """The parsed ``host -q ingest PATH --json --no-plots EXTRA`` (parsed once)."""
+    """The parsed ``host -q ingest PATH --json --no-plots --no-reconstruct EXTRA`` (parsed
+    once). The release reconstruction (on by default since issue 15, about 1 s of CPU
+    per flight) is left out: this run covers the reader and the estimators, and at its
+    cost 100 000 cards would take days."""
     key = (path, extra)
     if key not in _ARGS:
         from host.cli import build_parser
         _ARGS[key] = build_parser("ingest").parse_args(["-q", "ingest", path, "--json",
-                                                         "--no-plots", *extra])
+                                                         "--no-plots", "--no-reconstruct",
+                                                         *extra])
     return _ARGS[key]
 
 
