@@ -99,7 +99,12 @@ def _same_for_jobs(inputs: list[str], tmp_path, capsys, jobs=(2, 3), plots=False
 def test_example_card_same_bytes_with_jobs(tmp_path, capsys):
     doc = _same_for_jobs([str(EXAMPLE)], tmp_path, capsys, jobs=(2,), plots=True)
     assert len(doc["flights"]) == 12
-    assert len(list((tmp_path / "out2").glob("flight_*.png"))) == 12
+    pngs = list((tmp_path / "out2").glob("flight_*.png"))
+    trajectories = [p for p in pngs if p.name.endswith("_trajectory.png")]
+    # one signal figure per flight, and a trajectory figure per reconstructed flight
+    assert len(pngs) - len(trajectories) == 12
+    fitted = [f for f in doc["flights"] if f["recon_status"] in ("ok", "poor")]
+    assert len(trajectories) == len(fitted) > 0
 
 
 def test_multi_session_and_damaged_cards_same_bytes(cards, tmp_path, capsys):
