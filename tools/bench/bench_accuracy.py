@@ -38,17 +38,23 @@ from host.synth import SensorModel, SynthConfig, synthesize, write
 KINDS = ("backhand_long", "forehand", "backhand_short", "backhand_long")
 
 
-def _wide(seed: int) -> dict:
-    """The widened grid's draw for one card: I3/I1, sensor offset, gyro clip levels."""
-    rng = np.random.default_rng(seed + 555)
+def wide_sensor_draw(rng) -> dict:
+    """The widened grid's sensor draw from ``rng``: offset up to 30 mm radial and
+    +-10 mm in z, and a gyro clip kind and level (shared with bench_release.py)."""
     rr, ph = float(rng.uniform(0, 0.03)), float(rng.uniform(0, 2 * math.pi))
     off = (rr * math.cos(ph), rr * math.sin(ph), float(rng.uniform(-0.01, 0.01)))
     kind = str(rng.choice(["full", "below-both", "below-one-neg", "below-one-pos"]))
     level = float(rng.uniform(0.95, 0.999)) * 2000.0
     clip = {"full": None, "below-both": (-level, level), "below-one-neg": (-level, 2300.0),
             "below-one-pos": (-2300.0, level)}[kind]
-    return dict(inertia_ratio=float(rng.uniform(1.85, 2.05)), offset_m=off, clip=clip,
-                clip_kind=kind)
+    return dict(offset_m=off, clip=clip, clip_kind=kind)
+
+
+def _wide(seed: int) -> dict:
+    """The widened grid's draw for one card: I3/I1, sensor offset, gyro clip levels."""
+    rng = np.random.default_rng(seed + 555)
+    sensor = wide_sensor_draw(rng)
+    return dict(inertia_ratio=float(rng.uniform(1.85, 2.05)), **sensor)
 
 
 def _wobble_rms(res, t_rel: float, a: float, b: float) -> float:

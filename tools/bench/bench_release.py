@@ -52,15 +52,10 @@ RATES = (25.0, 40.0, 100.0, 200.0, 400.0)
 
 def _draw(seed: int) -> dict:
     """One card's widened draw: swing scale, sensor offset, gyro clip."""
+    from tools.bench.bench_accuracy import wide_sensor_draw
     rng = np.random.default_rng(seed + 4242)
-    rr, ph = float(rng.uniform(0, 0.03)), float(rng.uniform(0, 2 * math.pi))
-    off = (rr * math.cos(ph), rr * math.sin(ph), float(rng.uniform(-0.01, 0.01)))
-    kind = str(rng.choice(["full", "below-both", "below-one-neg", "below-one-pos"]))
-    level = float(rng.uniform(0.95, 0.999)) * 2000.0
-    clip = {"full": None, "below-both": (-level, level), "below-one-neg": (-level, 2300.0),
-            "below-one-pos": (-2300.0, level)}[kind]
-    return dict(swing_scale=float(rng.uniform(0.6, 1.6)), offset_m=off, clip=clip,
-                clip_kind=kind)
+    sensor = wide_sensor_draw(rng)
+    return dict(swing_scale=float(rng.uniform(0.6, 1.6)), **sensor)
 
 
 def _true_wxy(motion, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
