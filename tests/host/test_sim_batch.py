@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from varied_releases import random_releases
 
 from host.sim.batch import release_arrays, simulate_batch
 from host.sim.rigid import simulate_rigid
@@ -14,21 +15,11 @@ from host.sim.types import Environment, ReleaseState
 D = math.radians
 
 
-def _random_releases(n: int, seed: int = 7) -> list[ReleaseState]:
-    rng = np.random.default_rng(seed)
-    return [ReleaseState(speed_mps=rng.uniform(8, 25), launch_angle_rad=D(rng.uniform(-5, 30)),
-                         pitch_rad=D(rng.uniform(-10, 40)), roll_rad=D(rng.uniform(-40, 40)),
-                         spin_rad_s=rng.uniform(-100, 100), heading_rad=D(rng.uniform(-90, 90)),
-                         wobble_rad_s=tuple(rng.uniform(-5, 5, 2)),
-                         position_m=(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.5, 2)))
-            for _ in range(n)]
-
-
 @pytest.mark.parametrize("env", [Environment(),
                                  Environment(wind_mps=(-3.0, 2.0, 0.0), wind_profile="log"),
                                  Environment(wind_mps=(2.0, 0.0, 0.5), ground_z_m=0.3)])
 def test_batch_equals_single_trajectories(env):
-    rels = _random_releases(12)
+    rels = random_releases(12)
     res = simulate_batch(rels, env=env)
     assert len(res) == 12 and res.landed.all()
     for i, rel in enumerate(rels):
@@ -59,7 +50,7 @@ def test_batch_faithful_and_odd_releases():
 
 
 def test_step_halving_converges():
-    rels = _random_releases(30, seed=3)
+    rels = random_releases(30, seed=3)
     a = simulate_batch(rels, dt_s=0.01, tol=None)
     b = simulate_batch(rels, dt_s=0.005, tol=None)
     c = simulate_batch(rels, tol=1e-8)
@@ -102,7 +93,7 @@ def test_bad_batch_input():
 
 
 def test_workers_split_gives_the_same_results():
-    rels = _random_releases(40, seed=9)
+    rels = random_releases(40, seed=9)
     a = simulate_batch(rels)
     b = simulate_batch(rels, workers=2)
     for k in ("distance_m", "flight_time_s", "landing_x_m", "landing_y_m", "max_height_m"):
@@ -111,7 +102,7 @@ def test_workers_split_gives_the_same_results():
 
 
 def test_batch_faithful_equals_single_for_ordinary_throws():
-    rels = _random_releases(8, seed=21)
+    rels = random_releases(8, seed=21)
     res = simulate_batch(rels, faithful=True)
     for i, rel in enumerate(rels):
         s = simulate_rigid(rel, faithful=True, rtol=1e-8, atol=1e-10).summary()

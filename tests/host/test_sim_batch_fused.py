@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from varied_releases import random_releases
 
 from host.sim.aero_tables import FusedTables
 from host.sim.batch import release_arrays, simulate_batch
@@ -75,19 +76,9 @@ def test_fused_tables_equal_the_splines_bit_for_bit():
     assert np.array_equal(crr, t.crr(adv, alpha))
 
 
-def _varied(n: int, seed: int) -> list[ReleaseState]:
-    rng = np.random.default_rng(seed)
-    return [ReleaseState(speed_mps=rng.uniform(8, 25), launch_angle_rad=D(rng.uniform(-5, 30)),
-                         pitch_rad=D(rng.uniform(-10, 40)), roll_rad=D(rng.uniform(-40, 40)),
-                         spin_rad_s=rng.uniform(-100, 100), heading_rad=D(rng.uniform(-90, 90)),
-                         wobble_rad_s=tuple(rng.uniform(-5, 5, 2)),
-                         position_m=(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.5, 2)))
-            for _ in range(n)]
-
-
 @pytest.mark.parametrize("disc", DISCS)
 def test_batch_within_a_centimetre_of_single_runs(disc):
-    rels = _varied(40, seed=11)
+    rels = random_releases(40, seed=11)
     res = simulate_batch(rels, disc=disc)
     assert res.landed.all()
     for i, rel in enumerate(rels):
@@ -99,7 +90,7 @@ def test_batch_within_a_centimetre_of_single_runs(disc):
 
 @pytest.mark.parametrize("disc", DISCS)
 def test_worker_split_gives_identical_results(disc):
-    cols = release_arrays(_varied(41, seed=5))
+    cols = release_arrays(random_releases(41, seed=5))
     one = simulate_batch(cols, disc=disc)
     for workers in (2, 3):
         split = simulate_batch(cols, disc=disc, workers=workers)
@@ -109,7 +100,7 @@ def test_worker_split_gives_identical_results(disc):
 
 def test_each_throw_is_independent_of_its_batch():
     """A throw's result is the same alone, in a batch and in another order."""
-    rels = _varied(12, seed=2)
+    rels = random_releases(12, seed=2)
     both = simulate_batch(rels)
     rev = simulate_batch(rels[::-1])
     for i in (0, 5, 11):
