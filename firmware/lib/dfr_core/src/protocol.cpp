@@ -666,6 +666,17 @@ void Protocol::endPartialFrame() {
     frame_left_ = 0;
 }
 
+void Protocol::failRead(ProtoResult r) {
+    // A read of the file under transfer failed (or returned nothing or too
+    // much): the job ends with one `err io` line naming the file and offset.
+    Line l;
+    l.text("err io reading ").text(job_name_).text(" failed at offset ").u64(job_offset_);
+    if (r == ProtoResult::Ok) l.text(" (file shorter than announced)");
+    emit(l.data(), l.size());
+    ++counters_.errors;
+    job_ = Job::None;
+}
+
 void Protocol::stepFrame() {
     // One sector (at most kBinChunkBytes) of the frame under way, starting a
     // frame first when none is: its header before, its CRC-32 and line end
@@ -685,12 +696,7 @@ void Protocol::stepFrame() {
     const ProtoResult r = target_.readFile(job_name_, job_offset_, chunk, want, got);
     if (r != ProtoResult::Ok || got == 0 || got > want) {
         endPartialFrame();
-        Line l;
-        l.text("err io reading ").text(job_name_).text(" failed at offset ").u64(job_offset_);
-        if (r == ProtoResult::Ok) l.text(" (file shorter than announced)");
-        emit(l.data(), l.size());
-        ++counters_.errors;
-        job_ = Job::None;
+        failRead(r);
         return;
     }
     if (starting) {
@@ -737,11 +743,7 @@ void Protocol::stepGet() {
     uint32_t got = 0;
     const ProtoResult r = target_.readFile(job_name_, job_offset_, chunk, want, got);
     if (r != ProtoResult::Ok || got == 0 || got > want) {
-        l.text("err io reading ").text(job_name_).text(" failed at offset ").u64(job_offset_);
-        if (r == ProtoResult::Ok) l.text(" (file shorter than announced)");
-        emit(l.data(), l.size());
-        ++counters_.errors;
-        job_ = Job::None;
+        failRead(r);
         return;
     }
     job_crc_ = crc32Update(job_crc_, chunk, got);

@@ -217,6 +217,7 @@ private:
     void putStuffed(const uint8_t* p, size_t n, uint8_t flip);
     void putByte(uint8_t b);
     void endPartialFrame();
+    void failRead(ProtoResult r);  // ends the get/bget job with `err io reading ...`
     void cmdDelete(char** argv, int argc);
     void cmdRate(char** argv, int argc);
     void cmdStream(char** argv, int argc);
