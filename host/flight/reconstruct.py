@@ -44,10 +44,9 @@ from scipy.optimize import least_squares
 from host.flight.airdata import ACC_BIAS_SIGMA_MPS2, AirData, air_data
 from host.flight.reconstruct_mag import field_values, mag_fit, mag_measured, mag_rms
 from host.recording import Recording
-from host.sim.aero import ARRAY
 from host.sim.batch import initial_states
 from host.sim.discs import DiscParams, resolve_disc
-from host.sim.rigid import core_rates
+from host.sim.fixed_rk4 import rk4_grid
 from host.sim.types import Environment, ReleaseState, RigidParams, make_params
 
 PARAMS = ("speed_mps", "launch_angle_rad", "pitch_rad", "roll_rad", "spin_rad_s",
@@ -193,13 +192,6 @@ def _columns(x: np.ndarray) -> dict[str, np.ndarray]:
             "position_m": np.zeros((n, 3)), "wobble_rad_s": np.zeros((n, 2))}
 
 
-def _deriv(Y: np.ndarray, p: RigidParams):
-    out = core_rates(Y[2], Y[3], Y[4], Y[5], Y[6], Y[7], Y[8], Y[9], Y[10], Y[11], p, ARRAY)
-    d = np.stack([Y[3], Y[4], Y[5], out[0], out[1], out[2], out[3], out[4], out[5],
-                  out[6], out[7], out[8]])
-    return d, out
-
-
 def _features_of(Y: np.ndarray, out: np.ndarray,
                  p: RigidParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(..., 5, N): normal force, in-plane force |f_x|, p, q and spin at the states
@@ -242,36 +234,27 @@ def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray
     return out
 
 
+#: the RK4 grid's engine (host.sim.fixed_rk4): "auto" (C where built), "c" or "numpy"
+RK4_ENGINE = "auto"
+
+
 def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams) -> tuple[np.ndarray,
                                                                             np.ndarray]:
     """Window-averaged features (n_windows, 9, N: those of _features_of, the phase at
     the centres and the axis in the world frame, heading 0) and the height change at
-    the grid's end (N,) for the (N_DYN, N) release columns: classic RK4, fixed step."""
+    the grid's end (N,) for the (N_DYN, N) release columns: classic RK4, fixed step
+    (host.sim.fixed_rk4.rk4_grid with RK4_ENGINE)."""
     Y = initial_states(_columns(x_dyn), p)
     h = grid.dt_s
-    n_t = grid.t_s.size
-    states = np.empty((n_t, 12, Y.shape[1]))
-    rates = np.empty((n_t, 7, Y.shape[1]))
+    states, rates = rk4_grid(Y, h, grid.t_s.size, p, RK4_ENGINE)
     with np.errstate(all="ignore"):
-        for i in range(n_t):
-            k1, out = _deriv(Y, p)
-            states[i] = Y
-            rates[i, 0:3] = out[0:3]
-            rates[i, 3:6] = out[9:12]
-            rates[i, 6] = out[12]
-            if i == n_t - 1:
-                break
-            k2, _ = _deriv(Y + 0.5 * h * k1, p)
-            k3, _ = _deriv(Y + 0.5 * h * k2, p)
-            k4, _ = _deriv(Y + h * k3, p)
-            Y = Y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         feats, xf, n = _features_of(states, rates, p)
     win = np.einsum("wt,tfn->wfn", grid.avg, feats)
     phase = grid.centre @ _phase(xf, n, rates[:, 6], h)
     axis = np.einsum("wt,tcn->wcn", grid.avg, states[:, 6:9])
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     win = np.concatenate([win, phase[:, None], axis], axis=1)
-    return win, Y[2] - states[0, 2]
+    return win, states[-1, 2] - states[0, 2]
 
 
 # --- the fit ------------------------------------------------------------------------------

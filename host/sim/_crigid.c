@@ -21,6 +21,18 @@
  * the Hermite ground contact by cubic_root): the same floating-point operations
  * in the same order, so results differ from the numpy engine only where libm's
  * atan2, log, sin, cos or pow differ from numpy's in the last bit.
+ *
+ *   rk4_fixed(Y, h, n_t, params, tables, states, rates) -> None
+ *
+ * The fixed-grid integration of host.flight.reconstruct.simulate_features (through
+ * host.sim.fixed_rk4): classic RK4 at the step h from the (12, N) states Y for n_t
+ * grid points (n_t - 1 steps), the same derivative as integrate. Writes states
+ * (n_t, 12, N), the state at each point, and rates (n_t, 7, N): the acceleration
+ * (3), the transverse body rate wt (3) and the spin r there (core_rates' outputs
+ * 0-2, 9-11 and 12). Nothing is checked for finiteness: a column that is not
+ * finite stays so and the others are unaffected (numpy's result, columns being
+ * independent). GIL released.
+ *
  * Compiled without floating-point contraction (no FMA), see setup.py.
  */
 #define PY_SSIZE_T_CLEAN
@@ -144,8 +156,9 @@ static void coefficients(const Model *m, double alpha, double r, double V, doubl
     }
 }
 
-/* BatchRates.into for one column: the (12) derivative of Y into out */
-static void rates(const Model *m, const double *Y, double *out) {
+/* BatchRates.into for one column: the (12) derivative of Y into out; aux NULL or 4
+ * values: the transverse rate wt (3) and the spin r that core_rates returns too */
+static void rates(const Model *m, const double *Y, double *out, double *aux) {
     const double *P = m->p;
     const double *H = Y + 9;
     double n[3], wt[3], u[3], upv[3], xv[3], yv[3], B[6];
@@ -202,6 +215,10 @@ static void rates(const Model *m, const double *Y, double *out) {
     double t3 = (B[5] * qr - B[2]) * kd;
     double t4 = r * P[P_CNR];
     for (int i = 0; i < 3; i++) out[9 + i] = (xv[i] * t2 + yv[i] * t3) + n[i] * t4;
+    if (aux != NULL) {
+        for (int i = 0; i < 3; i++) aux[i] = wt[i];
+        aux[3] = r;
+    }
 }
 
 /* host.sim.integrate.hermite.cubic_root for one step */
@@ -269,18 +286,18 @@ static void integrate_one(const Model *m, const double *Y0, double h, Outcome *o
         return;
     }
     double T = 0.0, H = h, zm = Y[2];
-    rates(m, Y, K1);
+    rates(m, Y, K1, NULL);
     for (;;) {
         double w = sqrt((Y[9] * Y[9] + Y[10] * Y[10]) + Y[11] * Y[11]) * inv_ixx;
         double cap = np_min(dt, 2.0 / np_max(w, 1e-300));
         double hs = np_min(np_min(H, cap), t_max - T);
         double half = 0.5 * hs;
         for (int i = 0; i < 12; i++) S[i] = K1[i] * half + Y[i];
-        rates(m, S, k2);
+        rates(m, S, k2, NULL);
         for (int i = 0; i < 12; i++) S[i] = k2[i] * half + Y[i];
-        rates(m, S, k3);
+        rates(m, S, k3, NULL);
         for (int i = 0; i < 12; i++) S[i] = k3[i] * hs + Y[i];
-        rates(m, S, k4);
+        rates(m, S, k4, NULL);
         double h6 = hs / 6.0;
         for (int i = 0; i < 12; i++) {
             double a = (k2[i] + k3[i]) * 2.0;
@@ -289,7 +306,7 @@ static void integrate_one(const Model *m, const double *Y0, double h, Outcome *o
             a *= h6;
             Yn[i] = Y[i] + a;
         }
-        rates(m, Yn, K5);
+        rates(m, Yn, K5, NULL);
         o->steps++;
         int finite, ok;
         if (fixed) {
@@ -396,6 +413,62 @@ static void release(Buf *b, int count) {
 enum { B_Y, B_H0, B_P, B_T, B_X, B_YE, B_Z, B_L, B_UNION, B_COEF1, B_LEFT1, B_LO1, B_HI1,
        B_AXK, B_AXL, B_AXR, B_ALP, B_ALL, B_PATCH, B_COUNT };
 
+/* the model of params (b[B_P], already held) and tables (None or the tuple of 11 arrays;
+ * their buffers held in b) */
+static int load_model(PyObject *otab, Buf *b, Tables *tab, Model *m) {
+    m->p = (const double *)b[B_P].view.buf;
+    m->tab = NULL;
+    if ((int)m->p[P_LAW] == LAW_TABLES) {
+        if (!PyTuple_Check(otab) || PyTuple_GET_SIZE(otab) != 11) {
+            PyErr_SetString(PyExc_TypeError, "_crigid: tables must be a tuple of 11 arrays");
+            return -1;
+        }
+        PyObject **t = &PyTuple_GET_ITEM(otab, 0);
+        if (get_buf(t[0], 0, 'd', -1, "union", &b[B_UNION]) < 0) return -1;
+        Py_ssize_t nu = b[B_UNION].view.len / 8;
+        if (nu < 2) {
+            PyErr_SetString(PyExc_ValueError, "_crigid: the union of knots needs two points");
+            return -1;
+        }
+        if (get_buf(t[1], 0, 'd', 12 * (nu + 1), "coef1", &b[B_COEF1]) < 0) return -1;
+        if (get_buf(t[2], 0, 'd', 3 * (nu + 1), "left1", &b[B_LEFT1]) < 0) return -1;
+        if (get_buf(t[3], 0, 'd', 3, "lo1", &b[B_LO1]) < 0) return -1;
+        if (get_buf(t[4], 0, 'd', 3, "hi1", &b[B_HI1]) < 0) return -1;
+        if (get_buf(t[5], 0, 'd', -1, "ax_knots", &b[B_AXK]) < 0) return -1;
+        Py_ssize_t nx = b[B_AXK].view.len / 8;
+        if (nx < 2) {
+            PyErr_SetString(PyExc_ValueError, "_crigid: the advance ratios need two points");
+            return -1;
+        }
+        if (get_buf(t[6], 0, 'd', nx + 1, "ax_left", &b[B_AXL]) < 0) return -1;
+        if (get_buf(t[7], 0, 'q', nx + 1, "ax_row", &b[B_AXR]) < 0) return -1;
+        if (get_buf(t[8], 0, 'q', nu + 1, "al_piece", &b[B_ALP]) < 0) return -1;
+        if (get_buf(t[9], 0, 'd', nu + 1, "al_left", &b[B_ALL]) < 0) return -1;
+        if (get_buf(t[10], 0, 'd', -1, "patch", &b[B_PATCH]) < 0) return -1;
+        Py_ssize_t np_ = b[B_PATCH].view.len / 8;
+        if (np_ < 16 || np_ % 16) {
+            PyErr_SetString(PyExc_ValueError, "_crigid: patch must have 16 rows");
+            return -1;
+        }
+        tab->knots = b[B_UNION].view.buf;
+        tab->nu = nu;
+        tab->coef1 = b[B_COEF1].view.buf;
+        tab->left1 = b[B_LEFT1].view.buf;
+        tab->lo1 = b[B_LO1].view.buf;
+        tab->hi1 = b[B_HI1].view.buf;
+        tab->ax_knots = b[B_AXK].view.buf;
+        tab->nx = nx;
+        tab->ax_left = b[B_AXL].view.buf;
+        tab->ax_row = b[B_AXR].view.buf;
+        tab->al_piece = b[B_ALP].view.buf;
+        tab->al_left = b[B_ALL].view.buf;
+        tab->patch = b[B_PATCH].view.buf;
+        tab->npatch = np_ / 16;
+        m->tab = tab;
+    }
+    return 0;
+}
+
 static PyObject *integrate(PyObject *self, PyObject *args) {
     PyObject *oY, *oh0, *oP, *otab, *oT, *oX, *oYe, *oZ, *oL;
     (void)self;
@@ -416,56 +489,7 @@ static PyObject *integrate(PyObject *self, PyObject *args) {
     if (get_buf(oYe, 1, 'd', N, "y_end", &b[B_YE]) < 0) goto done;
     if (get_buf(oZ, 1, 'd', N, "z_max", &b[B_Z]) < 0) goto done;
     if (get_buf(oL, 1, '?', N, "landed", &b[B_L]) < 0) goto done;
-    m.p = (const double *)b[B_P].view.buf;
-    m.tab = NULL;
-    if ((int)m.p[P_LAW] == LAW_TABLES) {
-        if (!PyTuple_Check(otab) || PyTuple_GET_SIZE(otab) != 11) {
-            PyErr_SetString(PyExc_TypeError, "_crigid: tables must be a tuple of 11 arrays");
-            goto done;
-        }
-        PyObject **t = &PyTuple_GET_ITEM(otab, 0);
-        if (get_buf(t[0], 0, 'd', -1, "union", &b[B_UNION]) < 0) goto done;
-        Py_ssize_t nu = b[B_UNION].view.len / 8;
-        if (nu < 2) {
-            PyErr_SetString(PyExc_ValueError, "_crigid: the union of knots needs two points");
-            goto done;
-        }
-        if (get_buf(t[1], 0, 'd', 12 * (nu + 1), "coef1", &b[B_COEF1]) < 0) goto done;
-        if (get_buf(t[2], 0, 'd', 3 * (nu + 1), "left1", &b[B_LEFT1]) < 0) goto done;
-        if (get_buf(t[3], 0, 'd', 3, "lo1", &b[B_LO1]) < 0) goto done;
-        if (get_buf(t[4], 0, 'd', 3, "hi1", &b[B_HI1]) < 0) goto done;
-        if (get_buf(t[5], 0, 'd', -1, "ax_knots", &b[B_AXK]) < 0) goto done;
-        Py_ssize_t nx = b[B_AXK].view.len / 8;
-        if (nx < 2) {
-            PyErr_SetString(PyExc_ValueError, "_crigid: the advance ratios need two points");
-            goto done;
-        }
-        if (get_buf(t[6], 0, 'd', nx + 1, "ax_left", &b[B_AXL]) < 0) goto done;
-        if (get_buf(t[7], 0, 'q', nx + 1, "ax_row", &b[B_AXR]) < 0) goto done;
-        if (get_buf(t[8], 0, 'q', nu + 1, "al_piece", &b[B_ALP]) < 0) goto done;
-        if (get_buf(t[9], 0, 'd', nu + 1, "al_left", &b[B_ALL]) < 0) goto done;
-        if (get_buf(t[10], 0, 'd', -1, "patch", &b[B_PATCH]) < 0) goto done;
-        Py_ssize_t np_ = b[B_PATCH].view.len / 8;
-        if (np_ < 16 || np_ % 16) {
-            PyErr_SetString(PyExc_ValueError, "_crigid: patch must have 16 rows");
-            goto done;
-        }
-        tab.knots = b[B_UNION].view.buf;
-        tab.nu = nu;
-        tab.coef1 = b[B_COEF1].view.buf;
-        tab.left1 = b[B_LEFT1].view.buf;
-        tab.lo1 = b[B_LO1].view.buf;
-        tab.hi1 = b[B_HI1].view.buf;
-        tab.ax_knots = b[B_AXK].view.buf;
-        tab.nx = nx;
-        tab.ax_left = b[B_AXL].view.buf;
-        tab.ax_row = b[B_AXR].view.buf;
-        tab.al_piece = b[B_ALP].view.buf;
-        tab.al_left = b[B_ALL].view.buf;
-        tab.patch = b[B_PATCH].view.buf;
-        tab.npatch = np_ / 16;
-        m.tab = &tab;
-    }
+    if (load_model(otab, b, &tab, &m) < 0) goto done;
     out = PyMem_RawMalloc((size_t)(N > 0 ? N : 1) * sizeof(Outcome));
     if (out == NULL) {
         PyErr_NoMemory();
@@ -515,9 +539,88 @@ done:
     return result;
 }
 
+/* classic RK4 at the fixed step h for one column Y (12 values) over n_t grid points:
+ * the state and the rates at each point into states / rates (strided by N), as
+ * host.flight.reconstruct.simulate_features' numpy loop computes them (the same
+ * stages and sums in the same order) */
+static void rk4_one(const Model *m, double *Y, double h, Py_ssize_t n_t, Py_ssize_t N,
+                    double *states, double *rts) {
+    double K1[12], k2[12], k3[12], k4[12], S[12], aux[4];
+    const double half = 0.5 * h, h6 = h / 6.0;
+    for (Py_ssize_t t = 0; t < n_t; t++) {
+        rates(m, Y, K1, aux);
+        double *st = states + t * 12 * N, *rt = rts + t * 7 * N;
+        for (int i = 0; i < 12; i++) st[i * N] = Y[i];
+        for (int i = 0; i < 3; i++) {
+            rt[i * N] = K1[3 + i];              /* acceleration */
+            rt[(3 + i) * N] = aux[i];           /* transverse rate */
+        }
+        rt[6 * N] = aux[3];                     /* spin */
+        if (t == n_t - 1) break;
+        for (int i = 0; i < 12; i++) S[i] = Y[i] + half * K1[i];
+        rates(m, S, k2, NULL);
+        for (int i = 0; i < 12; i++) S[i] = Y[i] + half * k2[i];
+        rates(m, S, k3, NULL);
+        for (int i = 0; i < 12; i++) S[i] = Y[i] + h * k3[i];
+        rates(m, S, k4, NULL);
+        for (int i = 0; i < 12; i++) {
+            double a = K1[i] + 2.0 * k2[i];
+            a = a + 2.0 * k3[i];
+            a = a + k4[i];
+            Y[i] = Y[i] + h6 * a;
+        }
+    }
+}
+
+static PyObject *rk4_fixed(PyObject *self, PyObject *args) {
+    PyObject *oY, *oP, *otab, *oS, *oR;
+    double h;
+    Py_ssize_t n_t;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OdnOOOO", &oY, &h, &n_t, &oP, &otab, &oS, &oR)) return NULL;
+    Buf b[B_COUNT];
+    memset(b, 0, sizeof b);
+    PyObject *result = NULL;
+    Tables tab;
+    Model m;
+    if (n_t < 1) {
+        PyErr_SetString(PyExc_ValueError, "_crigid: n_t must be at least 1");
+        return NULL;
+    }
+    if (get_buf(oY, 0, 'd', -1, "Y", &b[B_Y]) < 0) goto done;
+    Py_ssize_t items = b[B_Y].view.len / 8;
+    if (items % 12) {
+        PyErr_SetString(PyExc_ValueError, "_crigid: Y must have 12 rows");
+        goto done;
+    }
+    Py_ssize_t N = items / 12;
+    if (get_buf(oP, 0, 'd', P_COUNT, "params", &b[B_P]) < 0) goto done;
+    if (get_buf(oS, 1, 'd', n_t * 12 * N, "states", &b[B_X]) < 0) goto done;
+    if (get_buf(oR, 1, 'd', n_t * 7 * N, "rates", &b[B_YE]) < 0) goto done;
+    if (load_model(otab, b, &tab, &m) < 0) goto done;
+    {
+        const double *Y0 = b[B_Y].view.buf;
+        double *states = b[B_X].view.buf, *rts = b[B_YE].view.buf;
+        Py_BEGIN_ALLOW_THREADS
+        double col[12];
+        for (Py_ssize_t j = 0; j < N; j++) {
+            for (int i = 0; i < 12; i++) col[i] = Y0[i * N + j];
+            rk4_one(&m, col, h, n_t, N, states + j, rts + j);
+        }
+        Py_END_ALLOW_THREADS
+    }
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    release(b, B_COUNT);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"integrate", integrate, METH_VARARGS,
      "integrate(Y, h0, params, tables, t_end, x_end, y_end, z_max, landed) -> n_steps"},
+    {"rk4_fixed", rk4_fixed, METH_VARARGS,
+     "rk4_fixed(Y, h, n_t, params, tables, states, rates) -> None"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -12,3 +12,12 @@ def integrate(
     z_max: Any,
     landed: Any,
 ) -> int: ...
+def rk4_fixed(
+    Y: Any,
+    h: float,
+    n_t: int,
+    params: Any,
+    tables: Any,
+    states: Any,
+    rates: Any,
+) -> None: ...
