@@ -259,6 +259,9 @@ def main(argv: list[str] | None = None) -> int:
             print("host: error: no COMMAND given (see 'host --help')", file=sys.stderr)
             return 2
         if console:
+            preload = getattr(args, "_preload", None)
+            if preload is not None:     # still under _interrupted_early
+                preload(args)
             signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
             return _run_command(args, args.command, console)

@@ -110,7 +110,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "without --speed, simulated; docs/ingest.md)")
     g.add_argument("--reconstruct", dest="reconstruct", action="store_true",
                    help="the default; accepted for one release")
-    p.set_defaults(reconstruct=True)
+    p.set_defaults(reconstruct=True, _preload=preload)
     g.add_argument("--disc", metavar="NAME", default=None,
                    help="disc of the reconstruction (a host/sim/discs name or a JSON file; "
                         "default: the simulator's default disc)")
@@ -152,6 +152,21 @@ def _options(args: argparse.Namespace) -> IngestOptions:
         csv_format=args.csv_format, csv_options=csv_opts, rate_hz=args.rate,
         trust_gyro_rate=args.trust_gyro_rate,
     )
+
+
+def preload(args: argparse.Namespace) -> None:
+    """Import what :func:`run` would import on the way (the reconstruction, the
+    plots): ``host.cli.main`` calls it while a Ctrl-C still ends the process at once
+    with 130. A SIGINT inside those imports (scipy, matplotlib) had the command print
+    "interrupted" and return 130, and then the interpreter ended by signal 2 (10 of
+    12 interrupts 0.3 s after numpy's import, under load); most likely CPython's exit
+    by SIGINT after a KeyboardInterrupt escaped code an extension ran at top level."""
+    import importlib
+
+    if args.reconstruct:
+        importlib.import_module("host.flight.reconstruct_ingest")
+    if args.outdir and not args.no_plots:
+        importlib.import_module("host.report.plots")
 
 
 @json_stdout_guard          # --json: stdout is the JSON document and nothing else
