@@ -5,9 +5,13 @@ Both engines take the same stages in the same order; the C derivative repeats
 host.sim.batch_rates' operations, so what is left is libm's atan2, sin, cos, log against
 numpy's in the last bit. Measured over 300 steps of 8 ms on both discs (the columns
 below): states within 6.5e-15 and rates within 6.6e-14 of each channel's largest value
-in that column, window features within 3.5e-15; the whole reconstruction of a synthetic
-flight within 2e-12 (SI) in every fitted value and 1e-11 relative in the sigmas, with the same
-number of batches. The tolerances below leave a factor >= 100 over those.
+in that column, window features within 3.5e-15. The whole reconstruction of the
+synthetic flight below: within 2e-12 in every fitted value (relative to the larger of
+the value and its sigma) and 1e-11 relative in the sigmas, with the same number of
+batches; over the 30 flights of tools/bench/bench_recon_speed.py (the least-squares path
+and the forward differences amplify the last bits) at most 1.5e-9 and 3e-8, with the
+same status and batches on all. REL_GRID leaves a factor >= 15 over the grid's worst,
+REL_FIT and REL_SIGMA a factor >= 6 over the worst of the 30 flights.
 
 Tests of the compiled engine fail under CI (``CI`` set: CI installs with a C compiler)
 when it is not built and are skipped, with the reason shown, elsewhere; the numpy
@@ -34,7 +38,8 @@ from host.sim.types import ReleaseState, make_params
 D = math.radians
 DISCS = ("ultrastar-potts-crowther", "ultrastar-hummel")
 REL_GRID = 1e-12           # states and rates, relative to the channel's largest value
-REL_FIT = 1e-9             # the reconstruction's values and sigmas, relative
+REL_FIT = 1e-8             # the reconstruction's values, relative to max(|value|, sigma)
+REL_SIGMA = 2e-7           # and its sigmas, relative
 
 # (speed, launch, pitch, roll, spin): ordinary throws with both signs of roll and spin,
 # angles of attack of ~38 deg (above the wind-tunnel disc's CX = 0 at ~27 deg) with both
@@ -234,6 +239,6 @@ def test_the_reconstruction_is_the_same_with_either_engine(disc, engine):
         assert abs(a.values[k] - b.values[k]) <= REL_FIT * scale, k
     assert a.sigmas.keys() == b.sigmas.keys()
     for k in a.sigmas:
-        assert abs(a.sigmas[k] - b.sigmas[k]) <= REL_FIT * abs(a.sigmas[k]), k
-    assert a.chi2_dof == pytest.approx(b.chi2_dof, rel=REL_FIT)
+        assert abs(a.sigmas[k] - b.sigmas[k]) <= REL_SIGMA * abs(a.sigmas[k]), k
+    assert a.chi2_dof == pytest.approx(b.chi2_dof, rel=REL_SIGMA)
     assert a.observable == b.observable
