@@ -103,7 +103,7 @@ def part_flights(n: int) -> None:
     print(f"reconstruction of {n} synthetic flights, {DISC}, numpy then C on each ({load()})")
     cpu: dict[str, list[float]] = {"numpy": [], "c": []}
     per2: dict[str, list[float]] = {"numpy": [], "c": []}
-    worst_diff = 0.0
+    worst_diff = worst_sigma = 0.0
     same_status = 0
     w0, n_fit = time.perf_counter(), 0
     for k in range(n):
@@ -131,8 +131,11 @@ def part_flights(n: int) -> None:
             for key, v in a.values.items():
                 scale = max(abs(v), a.sigmas.get(key, 0.0), 1e-300)
                 worst_diff = max(worst_diff, abs(v - b.values[key]) / scale)
+            for key, s in a.sigmas.items():
+                worst_sigma = max(worst_sigma, abs(s - b.sigmas[key]) / max(abs(s), 1e-300))
     print(f"  {n_fit} fitted of {n}; same status with both engines on {same_status}; "
-          f"largest value difference {worst_diff:.1e} (relative to max(|value|, sigma))")
+          f"largest value difference {worst_diff:.1e} (relative to max(|value|, sigma)), "
+          f"sigma difference {worst_sigma:.1e} (relative)")
     print(f"  {'engine':<6} {'CPU/flight med':>15} {'p95':>6} {'worst':>6} "
           f"{'CPU per 2 s of flight med':>26} {'p95':>6} {'worst':>6}")
     for e in ("numpy", "c"):
