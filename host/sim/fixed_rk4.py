@@ -33,6 +33,16 @@ try:
 except ImportError:                  # not built (no C compiler at install): numpy only
     _crigid = None  # type: ignore[assignment]
 
+
+def _has_rk4(module) -> bool:
+    """Whether the built extension has rk4_fixed (one built from an older _crigid.c,
+    not rebuilt since, has only integrate: numpy then, and "c" says to rebuild)."""
+    return module is not None and hasattr(module, "rk4_fixed")
+
+
+if not _has_rk4(_crigid):
+    _crigid = None  # type: ignore[assignment]
+
 ENGINES = ("auto", "c", "numpy")
 
 # the compiled engine's inputs for the last parameter set (a fit calls with one p)
@@ -56,9 +66,8 @@ def uses_c(p: RigidParams, engine: str = "auto") -> bool:
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if engine == "c" and _crigid is None:
-        raise RuntimeError("engine 'c': host.sim._crigid is not built (no C compiler when "
-                           "`pip install -e .` ran; rebuild: `python setup.py build_ext "
-                           "--inplace`)")
+        raise RuntimeError("engine 'c': host.sim._crigid is not built, or was built before "
+                           "it had rk4_fixed (rebuild: `python setup.py build_ext --inplace`)")
     return engine != "numpy" and _crigid is not None and _c_inputs(p) is not None
 
 

@@ -59,8 +59,8 @@ COLUMNS = np.array([
 def _need_c():
     if fixed_rk4._crigid is not None:
         return
-    why = ("host.sim._crigid is not built (no C compiler when `pip install -e .` ran; "
-           "rebuild: `python setup.py build_ext --inplace`)")
+    why = ("host.sim._crigid is not built, or built before it had rk4_fixed (rebuild: "
+           "`python setup.py build_ext --inplace`)")
     if os.environ.get("CI"):
         pytest.fail(why + ": CI installs with a compiler, so this is a failure")
     pytest.skip(why)
@@ -191,6 +191,14 @@ def test_engine_choice_errors_and_fallbacks(monkeypatch):
     assert np.all(np.isfinite(s))
     with pytest.raises(RuntimeError, match="not built"):
         rk4_grid(Y, 0.01, 5, p, "c")
+
+
+def test_an_extension_built_before_rk4_fixed_counts_as_not_built():
+    # a checkout whose .so predates rk4_fixed (not rebuilt after a pull) must not fail
+    # in the middle of an ingest: the numpy loop runs, engine "c" says to rebuild
+    assert not fixed_rk4._has_rk4(None)
+    assert not fixed_rk4._has_rk4(SimpleNamespace(integrate=print))
+    assert fixed_rk4._has_rk4(SimpleNamespace(integrate=print, rk4_fixed=print))
 
 
 def test_the_compiled_function_checks_its_buffers():
