@@ -17,14 +17,20 @@ wx + i wy          forced precession            ``-s``
                    (aerodynamic moment)
 wx + i wy          sensor tilt / cross axis     ``0`` (``w3 sin(tilt)``)
 mx + i my          the Earth's field            ``-s`` (times the nutation factor)
+                   (its part across the
+                   angular momentum L)
+mx + i my          the field's part along L,    ``(r - 1) s``
+                   tilted by the nutation
 gz                 the spin itself              a rate, not a line
 =================  ===========================  =====================================
 
 Each estimator reads one or two of these lines and by itself may not know
 which: the accelerometer's strongest line is the air line at ``-s`` or the
 wobble line at ``(r - 1) s`` (opposite signs), the gyro phase follows the
-nutation or the precession line. :class:`SignalModel` holds what the flight
-says about the lines and their constraints — gz's measurement or, clipped, its
+nutation or the precession line, the magnetometer's phase the field line or
+(where the field lies near the disc's axis) its nutation line.
+:class:`SignalModel` holds what the flight says about the lines and their
+constraints — gz's measurement or, clipped, its
 sign and lower bound, I3/I1 (the prior, or measured where the nutation line is
 seen beside a spin measured otherwise), the gyro's tilt offset — and
 :meth:`SignalModel.assign` chooses every estimator's reading **jointly**: each
@@ -99,13 +105,14 @@ class SignalModel:
         k = self.nutation_k
         return {"accel air": -s, "accel wobble": k * s, "accel harmonic": 2.0 * k * s,
                 "gyro nutation": k * s, "gyro precession": -s, "gyro tilt": 0.0,
-                "mag field": -s}
+                "mag field": -s, "mag nutation": k * s}
 
     def spin_of(self, line: str, freq_rad_s: float) -> float:
         """The spin a line seen at ``freq_rad_s`` implies."""
         k = self.nutation_k
         per_spin = {"accel air": -1.0, "accel wobble": k, "accel harmonic": 2.0 * k,
-                    "gyro nutation": k, "gyro precession": -1.0, "mag field": -1.0}[line]
+                    "gyro nutation": k, "gyro precession": -1.0, "mag field": -1.0,
+                    "mag nutation": k}[line]
         return freq_rad_s / per_spin
 
     def allows(self, spin_rad_s: float, sigma_rad_s: float, k_sigma: float) -> bool:
@@ -187,15 +194,17 @@ class SignalModel:
         """The other line of ``method``'s signal that a frequency matches at spin ``ref_rad_s``.
 
         ``freq_rad_s`` is the frequency the estimator followed (the accelerometer's
-        "air" line, the gyro phase's rate). Each of that signal's other lines
-        (accelerometer: wobble, harmonic; gyro: nutation, precession) implies a
+        "air" line, the gyro phase's rate, the magnetometer's phase rate). Each of
+        that signal's other lines (accelerometer: wobble, harmonic; gyro: nutation,
+        precession; magnetometer: the field's nutation line) implies a
         spin; the first that agrees with the reference within ``k_sigma`` (and
         3 %) is returned as (line, spin, sigma), the sigma including I3/I1's
         where the line involves it. None when no other line matches.
         """
         k = self.nutation_k
         lines = {"accel_fit": (("accel wobble", k), ("accel harmonic", 2.0 * k)),
-                 "gyro_phase": (("gyro nutation", k), ("gyro precession", -1.0))}.get(method, ())
+                 "gyro_phase": (("gyro nutation", k), ("gyro precession", -1.0)),
+                 "mag_phase": (("mag nutation", k),)}.get(method, ())
         for name, per_spin in lines:
             spin = freq_rad_s / per_spin
             sigma = abs(freq_sigma_rad_s / per_spin)

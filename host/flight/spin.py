@@ -267,7 +267,19 @@ def _options(est: dict, ratio: float, ratio_sigma: float) -> dict:
             out[gp.method] = [Reading(gp.method, label, gp.spin_rad_s, gp.sigma_rad_s)]
     mp = est.get("mag_phase")
     if mp is not None and mp.valid:
-        out[mp.method] = [Reading(mp.method, "field", mp.spin_rad_s, mp.sigma_rad_s)]
+        d = mp.diagnostics
+        label = str(d.get("reading", "field"))
+        if label == "ambiguous" and "nutation_spin_rad_s" in d:
+            # the field line at -s or, where the field lies near the disc's axis, its
+            # nutation line at (I3/I1 - 1) s: the fit's own chi2 difference as the cost
+            dchi2 = float(d.get("dchi2", 0.0))
+            out[mp.method] = [
+                Reading(mp.method, "field", float(d["field_spin_rad_s"]),
+                        float(d["field_sigma_rad_s"]), max(-dchi2, 0.0)),
+                Reading(mp.method, "nutation", float(d["nutation_spin_rad_s"]),
+                        float(d["nutation_sigma_rad_s"]), max(dchi2, 0.0))]
+        else:
+            out[mp.method] = [Reading(mp.method, label, mp.spin_rad_s, mp.sigma_rad_s)]
     return out
 
 
@@ -309,6 +321,10 @@ def _joint_readings(model: SignalModel, est: dict, ratio: float, ratio_sigma: fl
         d = dict(e.diagnostics)
         if m == "gyro_phase":
             out[m] = _gyro_reading(e, d, r, model, chosen, names)
+        elif m == "mag_phase":
+            d["reading"] = f"{r.label} (by agreement)" if model.decisive else "ambiguous"
+            out[m] = SpinEstimate(m, r.spin_rad_s, r.sigma_rad_s, True,
+                                  f"{r.label} line, chosen jointly with {names}", d)
         else:
             d["reading"] = "by agreement" if model.decisive else "ambiguous"
             out[m] = SpinEstimate(m, r.spin_rad_s, r.sigma_rad_s, True,
@@ -371,7 +387,8 @@ def estimate_spin(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
                                      inertia_ratio_sigma=model.inertia_ratio_sigma),
         "gyro_phase": spin_from_gyro_phase(rec, model.inertia_ratio, model.inertia_ratio_sigma,
                                            offset=offset),
-        "mag_phase": spin_from_mag_phase(rec, inertia_ratio=model.inertia_ratio),
+        "mag_phase": spin_from_mag_phase(rec, inertia_ratio=model.inertia_ratio,
+                                         inertia_ratio_sigma=model.inertia_ratio_sigma),
         "gyro_z": gz,
     }
     for m in ("accel_fit", "gyro_phase", "mag_phase"):
@@ -388,13 +405,14 @@ def estimate_spin(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
 
 
 def _reread_rejected(res: SpinResult, model: SignalModel, k_sigma: float) -> SpinResult:
-    """Rejected accelerometer / gyro-phase estimates whose line is another of the model's.
+    """Rejected accel / gyro-phase / magnetometer estimates whose line is another of the model's.
 
     With the combination's spin (which a rejected estimate did not enter) as the
     reference, the frequency a rejected estimator followed is matched against
     the other lines of its signal (:meth:`SignalModel.reread`): an accelerometer
     that locked onto the wobble line's harmonic, a gyro phase that followed the
-    precession line where it took the nutation line. A match is re-read as that
+    precession line where it took the nutation line, a magnetometer whose phase
+    followed the field's nutation line where it took the field line. A match is re-read as that
     line (its value from its own frequency, the note says which line and by
     which reference) and the flight combined again; no match stays rejected.
     """
@@ -404,11 +422,17 @@ def _reread_rejected(res: SpinResult, model: SignalModel, k_sigma: float) -> Spi
     changed = False
     for m in res.rejected:
         e = est[m]
-        if not e.valid or m not in ("accel_fit", "gyro_phase"):
+        if not e.valid or m not in ("accel_fit", "gyro_phase", "mag_phase"):
             continue
         if m == "accel_fit":
             f = float(e.diagnostics.get("nutation_factor", 1.0))
             freq, freq_sigma = -e.spin_rad_s * f, e.sigma_rad_s * f
+        elif m == "mag_phase":
+            if not str(e.diagnostics.get("reading", "field")).startswith(("field", "ambiguous")) \
+                    or "phase_rate_rad_s" not in e.diagnostics:
+                continue
+            freq = float(e.diagnostics["phase_rate_rad_s"])
+            freq_sigma = float(e.diagnostics.get("sigma", math.nan))
         else:
             if "slope" not in e.diagnostics:
                 continue

@@ -538,12 +538,25 @@ def _robust_rate(pieces: list[tuple[float, float, float]]) -> tuple[float, float
 
 
 def spin_from_mag_phase(rec: Recording, min_ratio: float = 0.2,
-                        inertia_ratio: float = DEFAULT_INERTIA_RATIO) -> SpinEstimate:
-    """Estimator 3: minus the slope of the magnetometer's x/y phase.
+                        inertia_ratio: float = DEFAULT_INERTIA_RATIO,
+                        inertia_ratio_sigma: float = DEFAULT_INERTIA_RATIO_SIGMA,
+                        decisive_chi2: float = 25.0) -> SpinEstimate:
+    """Estimator 3: the magnetometer's x/y phase, read as the field line or its nutation line.
 
     The hard-iron offset (fixed in the disc) is removed with a circle fit of
     (mx, my); samples closer to the centre than ``min_ratio`` times the radius
-    are not used.
+    are not used. The field's part across the angular momentum turns at -spin
+    in the disc (the ``field`` reading, spin = -phase rate); its part along
+    the angular momentum, tilted by the nutation, turns with the wobble at
+    (I3/I1 - 1) spin (the ``nutation`` reading, spin = phase rate / (I3/I1 - 1),
+    the opposite sign). The nutation line can be the larger only where the
+    field lies near the disc's axis: when the circle is more than
+    ``MAG_FIELD_LINE_RATIO`` times the largest nutation line the field and the
+    wobble allow, the reading is ``field`` by amplitude; else both are refined
+    with the two-line model and the one with the clearly smaller residual
+    (chi2 difference above ``decisive_chi2``) wins; else the estimate is
+    ``ambiguous`` (diagnostics hold both readings) for the flight's signal
+    model to settle jointly with gz and the other estimators.
     """
     m = "mag_phase"
     if rec.mag_T is None:
@@ -562,6 +575,7 @@ def spin_from_mag_phase(rec: Recording, min_ratio: float = 0.2,
     fit = phase_slope(rec.t_s, dx, dy, mask)
     if fit is None:
         return _invalid(m, "too few magnetometer samples on the circle")
+    raw = fit
     nyq = nyquist_rad_s(rec.t_s)
     if abs(fit["slope"]) > MAX_NYQUIST_FRACTION * nyq:
         return _invalid(m, f"phase at the Nyquist rate ({abs(fit['slope']):.1f} of "
@@ -603,11 +617,75 @@ def spin_from_mag_phase(rec: Recording, min_ratio: float = 0.2,
         reason = (reason + "; " if reason else "") + bad
     diag = dict(fit, centre_T=(cx, cy), radius_T=radius, tilt_correction_rad_s=corr,
                 nutation_factor=f_nut)
-    return SpinEstimate(m, spin if valid else float("nan"),
-                        math.hypot(fit["sigma"] / f_nut, SYSTEMATIC_REL["mag_phase"] * spin,
-                                   TILT_CORRECTION_REL * corr)
-                        if valid else float("nan"),
-                        valid, reason, diag)
+    if not valid:
+        return SpinEstimate(m, float("nan"), float("nan"), False, reason, diag)
+    sigma = math.hypot(fit["sigma"] / f_nut, SYSTEMATIC_REL["mag_phase"] * spin,
+                       TILT_CORRECTION_REL * corr)
+    # which of the field's lines is the phase following?
+    k = inertia_ratio - 1.0
+    p = float(raw["slope"])
+    nut_spin = p / k
+    nut_sigma = math.hypot(raw["sigma"] / k, nut_spin * inertia_ratio_sigma / k,
+                           SYSTEMATIC_REL["mag_phase"] * nut_spin)
+    diag.update(field_spin_rad_s=spin, field_sigma_rad_s=sigma, nutation_spin_rad_s=nut_spin,
+                nutation_sigma_rad_s=nut_sigma, phase_rate_rad_s=p)
+    reading, note = _mag_line(rec, dx, dy, radius, spin, nut_spin, inertia_ratio,
+                              decisive_chi2, diag)
+    diag["reading"] = reading
+    if reading == "nutation":
+        return SpinEstimate(m, nut_spin, nut_sigma, True, note, diag)
+    return SpinEstimate(m, spin, sigma, True, note, diag)
+
+
+#: the magnetometer's field line is taken by amplitude when the circle's radius is
+#: this many times the largest nutation line the field and the wobble allow
+MAG_FIELD_LINE_RATIO = 3.0
+
+
+def _mag_line(rec: Recording, dx: np.ndarray, dy: np.ndarray, radius: float,
+              field_spin: float, nut_spin: float, inertia_ratio: float,
+              decisive_chi2: float, diag: dict) -> tuple[str, str]:
+    """``field``, ``nutation`` or ``ambiguous``, and a note; diagnostics updated in place.
+
+    Amplitude: the field's part along the angular momentum L, seen in the disc,
+    is ``|B| sin(theta)`` with ``tan(theta) = |wxy| / (I3/I1 |w3|)`` (the disc's
+    axis against L); the circle traced by the field line has the radius of
+    the field across L. A radius above ``MAG_FIELD_LINE_RATIO`` times the
+    largest such line (|B| from the magnetometer, |wxy|'s 95th percentile, the
+    smaller |spin| of the two readings) cannot be the nutation line.
+    Frequencies: both readings refined with the two-line model of ``dx + i dy``
+    (the nutation line at (I3/I1 - 1) s and the field line at -s, each with a
+    linearly changing amplitude, and a slowly changing offset).
+    """
+    if rec.mag_T is None:
+        return "field", ""
+    mz = rec.mag_T[:, 2]
+    ok = np.isfinite(dx) & np.isfinite(dy) & np.isfinite(mz)
+    g = rec.gyro_rad_s
+    use_g = ~(rec.gyro_clip[:, 0] | rec.gyro_clip[:, 1]) & np.isfinite(g[:, 0] + g[:, 1])
+    b_abs = float(np.median(np.sqrt(dx[ok] ** 2 + dy[ok] ** 2 + mz[ok] ** 2))) if ok.any() else 0.0
+    wxy = float(np.percentile(np.hypot(g[use_g, 0], g[use_g, 1]), 95)) if use_g.any() else np.inf
+    w3 = max(min(abs(field_spin), abs(nut_spin)), 1e-9)
+    nut_max = b_abs * math.sin(math.atan(wxy / (inertia_ratio * w3)))
+    diag["nutation_line_max_T"] = nut_max
+    if radius >= MAG_FIELD_LINE_RATIO * nut_max:
+        return "field", ""
+    t = rec.t_s[ok]
+    z = (dx + 1j * dy)[ok] / max(radius, 1e-30)
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    if t.size < 32 or span <= 0:
+        return "ambiguous", "field or nutation line? (the field lies near the disc axis)"
+    fld = _refine_line(t, z, field_spin, inertia_ratio, span)
+    nut = _refine_line(t, z, nut_spin, inertia_ratio, span)
+    s2 = min(fld[1], nut[1]) / max(2 * t.size - 12, 1)
+    dchi2 = (nut[1] - fld[1]) / max(s2, 1e-30)
+    diag["dchi2"] = dchi2
+    if dchi2 > decisive_chi2:
+        return "field", ""
+    if dchi2 < -decisive_chi2:
+        return "nutation", ("phase follows the field's nutation line (the field lies near "
+                            "the disc axis)")
+    return "ambiguous", "field or nutation line? (the field lies near the disc axis)"
 
 
 #: residual gyro bias (rad/s, 1 sigma) after the quiet-stretch bias was taken off: an

@@ -11,7 +11,12 @@ from freebody_model import BodyThrow, integrate, recording
 
 from host.flight.signal_model import Reading, SignalModel, from_gyro_z
 from host.flight.spin import estimate_spin
-from host.flight.spin_methods import SpinEstimate, spin_from_gyro_phase, transverse_offset
+from host.flight.spin_methods import (
+    SpinEstimate,
+    spin_from_gyro_phase,
+    spin_from_mag_phase,
+    transverse_offset,
+)
 
 
 def _prior() -> SignalModel:
@@ -117,3 +122,80 @@ def test_a_spin_decaying_through_the_clip_level_is_not_rejected_by_the_bound():
     assert abs(true_mean) < 34.9
     assert "mag_phase" not in res.rejected
     assert res.spin_rad_s == pytest.approx(true_mean, rel=0.01)
+
+
+def _field_near_axis(p: BodyThrow, across_T: float) -> tuple:
+    """A world field of 50 uT along the throw's angular momentum plus ``across_T`` across it.
+
+    The attitude starts at the identity, so L points along (w1, w2, r w3) of the
+    initial rates. The part along L, seen in the disc, turns with the wobble at
+    (r - 1) w3 (the magnetometer's nutation line); the part across L turns at -w3.
+    """
+    w1 = p.wobble_rad_s * math.cos(p.wobble_phase_rad)
+    w2 = p.wobble_rad_s * math.sin(p.wobble_phase_rad)
+    ang = np.array([w1, w2, p.inertia_ratio * p.spin_rad_s])
+    ang /= np.linalg.norm(ang)
+    across = np.cross(ang, [1.0, 0.0, 0.0])
+    across /= np.linalg.norm(across)
+    return tuple(5e-5 * ang + across_T * across)
+
+
+@pytest.mark.parametrize("w3", [-40.0, 45.0])
+def test_mag_phase_reads_the_nutation_line_where_the_field_lies_near_the_axis(w3):
+    # |B| sin(theta) = 50 uT x 6 / (1.93 x 40) = 3.9 uT turns at (r - 1) w3, the field
+    # across L (1.5 uT) at -w3: the phase follows the nutation line. Before, the
+    # magnetometer read minus the phase rate, -(r - 1) w3: +36.96 +- 0.09 for w3 = -40,
+    # the wrong sign with a tiny sigma. Both lines are visible: its own fit decides.
+    p = BodyThrow(spin_rad_s=w3, wobble_rad_s=6.0, duration_s=2.0, seed=4)
+    rec = recording(replace(p, field_T=_field_near_axis(p, 1.5e-6)))
+    e = spin_from_mag_phase(rec)
+    assert e.valid and e.diagnostics["reading"] == "nutation"
+    assert e.diagnostics["dchi2"] < -25.0
+    true_w3 = float(np.mean(rec.gyro_rad_s[:, 2]))
+    assert e.spin_rad_s * true_w3 > 0
+    assert abs(e.spin_rad_s - true_w3) <= 3.0 * e.sigma_rad_s
+    assert e.spin_rad_s == pytest.approx(true_w3, rel=0.02)
+    # the other reading is kept: the field line's, of the other sign
+    assert e.diagnostics["field_spin_rad_s"] * true_w3 < 0
+
+
+def test_mag_phase_with_only_the_nutation_line_is_assigned_jointly():
+    # no field across L at all: one line, which the frequencies cannot place. The
+    # magnetometer alone is ambiguous; the clipped gz's sign and the accelerometer and
+    # gyro phase choose its nutation reading (before: +37.05 +- 0.08, rejected for its sign)
+    p = BodyThrow(spin_rad_s=-40.0, wobble_rad_s=6.0, duration_s=2.0, gyro_limit_rad_s=34.9,
+                  seed=4)
+    rec = recording(replace(p, field_T=_field_near_axis(p, 0.0)))
+    alone = spin_from_mag_phase(rec)
+    assert alone.valid and alone.diagnostics["reading"] == "ambiguous"
+    assert alone.diagnostics["nutation_spin_rad_s"] == pytest.approx(-40.0, rel=0.02)
+    res = estimate_spin(rec)
+    mag = res.estimates["mag_phase"]
+    assert not res.estimates["gyro_z"].valid
+    assert mag.diagnostics["reading"] == "nutation (by agreement)"
+    assert mag.spin_rad_s == pytest.approx(-40.0, rel=0.02)
+    assert "mag_phase" not in res.rejected
+    assert res.spin_sign == "negative"
+    assert res.spin_rad_s == pytest.approx(-40.0, rel=0.01)
+    assert res.signal_model.readings["mag_phase"] == "nutation"
+
+
+def test_mag_phase_takes_the_field_line_by_amplitude_on_an_ordinary_throw():
+    # 20 uT across the axis, 2 rad/s of wobble at 50 rad/s: the nutation line is at most
+    # |B| x 2 / (1.93 x 50), about 1 uT, far below the circle; no two-line test is needed
+    rec = recording(BodyThrow(spin_rad_s=-50.0, duration_s=2.0))
+    e = spin_from_mag_phase(rec)
+    assert e.valid and e.diagnostics["reading"] == "field"
+    assert "dchi2" not in e.diagnostics
+    assert e.diagnostics["radius_T"] > 3.0 * e.diagnostics["nutation_line_max_T"]
+    assert e.spin_rad_s == pytest.approx(float(np.mean(rec.gyro_rad_s[:, 2])), rel=0.01)
+
+
+def test_reread_finds_the_magnetometers_nutation_line():
+    model = _prior()
+    s_true = 50.0
+    out = model.reread("mag_phase", 0.93 * s_true, 0.1, s_true, 0.05)
+    assert out is not None and out[0] == "mag nutation"
+    assert out[1] == pytest.approx(s_true)
+    assert model.reread("mag_phase", -s_true, 0.1, s_true, 0.05) is None
+    assert model.lines(s_true)["mag nutation"] == pytest.approx(0.93 * s_true)
