@@ -20,7 +20,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from host.flight.spin import SpinEstimate, SpinResult, combine, spin_at_release_from
+from host.flight.spin import (
+    SpinEstimate,
+    SpinResult,
+    combine,
+    nutation_reading,
+    spin_at_release_from,
+)
 from host.flight.spin_fit import _weighted_mean
 
 #: estimators whose rate comes from the time stamps and that can measure the clock
@@ -109,6 +115,21 @@ def check_rate(session: int, assumed_rate_hz: float, flights: list,
 def _scaled(e: SpinEstimate, ratio: float, ratio_sigma: float) -> SpinEstimate:
     if not e.valid or e.method == "gyro_z":
         return e
+    d = e.diagnostics
+    if "ratio_accel" in d and "slope" in d:
+        # a gyro phase read with the accelerometer's I3/I1: read again with the phase rate
+        # rescaled and, where that I3/I1 was 1 + wobble rate / gz, the wobble rate too
+        r_acc, r_sig = d["ratio_accel"]
+        if "gyro_z" in d.get("depends_on", ()):
+            r_acc, r_sig = 1.0 + (r_acc - 1.0) / ratio, r_sig / ratio
+        slope, slope_sigma = float(d["slope"]) / ratio, float(d["sigma"]) / ratio
+        v, s, used, used_sigma = nutation_reading(slope, slope_sigma, d["ratio_prior"],
+                                                  (r_acc, r_sig))
+        note = f"read again with the gz-measured rate (x{1 / ratio:.4f})"
+        return SpinEstimate(e.method, v, s, True, f"{e.reason}; {note}" if e.reason else note,
+                            dict(d, rate_ratio=ratio, ratio_accel=(r_acc, r_sig),
+                                 inertia_ratio_used=used, inertia_ratio_used_sigma=used_sigma,
+                                 prior_spin_rad_s=float(d["prior_spin_rad_s"]) / ratio))
     v = e.spin_rad_s / ratio
     s = math.hypot(e.sigma_rad_s / ratio, abs(v) * ratio_sigma / ratio)
     note = f"rescaled by the gz-measured rate (x{1 / ratio:.4f})"
@@ -122,6 +143,12 @@ def apply_rate(fr, check: RateCheck, k_sigma: float = 3.0):
         return fr
     est = {m: _scaled(e, check.ratio, check.ratio_sigma) for m, e in fr.spin.estimates.items()}
     res = combine(est, k_sigma, fr.spin.signal_model)
+    old = fr.spin
+    gz = old.estimates.get("gyro_z")
+    if math.isfinite(old.inertia_ratio_accel) and gz is not None and gz.valid:
+        # 1 + wobble rate / gz: the wobble rate is time-based, gz is not
+        res = replace(res, inertia_ratio_accel=1.0 + (old.inertia_ratio_accel - 1.0) / check.ratio,
+                      inertia_ratio_accel_sigma=old.inertia_ratio_accel_sigma / check.ratio)
     t_mid = 0.5 * (fr.window[0] + fr.window[1])
     if np.isfinite(t_mid):
         res = spin_at_release_from(res, t_mid, fr.release_s)

@@ -135,6 +135,10 @@ class SpinResult:
     decay_1_s: float = float("nan")  # relative spin decay used for the extrapolation
     inertia_ratio_measured: float = float("nan")   # 1 + nutation slope / spin (see below)
     inertia_ratio_sigma: float = float("nan")
+    # 1 + (the accelerometer's wobble-line rate) / spin, where that line is seen: the
+    # I3/I1 the gyro phase is then read with (the prior's otherwise)
+    inertia_ratio_accel: float = float("nan")
+    inertia_ratio_accel_sigma: float = float("nan")
     signal_model: SignalModel | None = field(default=None, compare=False, repr=False)
 
     def value(self, method: str) -> float:
@@ -181,7 +185,11 @@ def combine(estimates: dict, k_sigma: float = 3.0,
     if model is None:
         model = from_gyro_z(estimates.get("gyro_z"), DEFAULT_INERTIA_RATIO,
                             DEFAULT_INERTIA_RATIO_SIGMA)
-    valid = [e for e in estimates.values() if e.valid and np.isfinite(e.sigma_rad_s)]
+    # an estimate read with a quantity measured from the others (the gyro phase with the
+    # I3/I1 of the accelerometer's wobble line against their spin) is not independent of
+    # them: shown, not counted
+    valid = [e for e in estimates.values() if e.valid and np.isfinite(e.sigma_rad_s)
+             and not e.diagnostics.get("depends_on")]
     constraint = model.constraint
     rejected = [e.method for e in valid
                 if not model.allows(e.spin_rad_s, e.sigma_rad_s, k_sigma)]
@@ -399,6 +407,7 @@ def estimate_spin(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
     res = combine(est, k_sigma, model)
     res = _reread_rejected(res, model, k_sigma)
     res = _with_measured_ratio(res)
+    res = _gyro_phase_with_accel_ratio(res, inertia_ratio, inertia_ratio_sigma)
     if release_s is not None and rec.n:
         res = spin_at_release(res, rec, release_s)
     return res
@@ -489,6 +498,75 @@ def _with_measured_ratio(res: SpinResult) -> SpinResult:
     model = res.signal_model.with_measured_ratio(ratio, sigma) if res.signal_model else None
     return replace(res, inertia_ratio_measured=ratio, inertia_ratio_sigma=sigma,
                    signal_model=model)
+
+
+def nutation_reading(slope: float, slope_sigma: float, prior: tuple[float, float],
+                     measured: tuple[float, float]) -> tuple[float, float, float, float]:
+    """A nutation-line phase rate read with I3/I1 = the prior and a measurement combined.
+
+    (spin, sigma, I3/I1 used, its sigma): ``slope / (r - 1)`` with r the
+    inverse-variance mean of ``prior`` and ``measured`` (each (value, sigma)).
+    """
+    wp, wm = prior[1] ** -2, measured[1] ** -2
+    used = (prior[0] * wp + measured[0] * wm) / (wp + wm)
+    used_sigma = (wp + wm) ** -0.5
+    value = slope / (used - 1.0)
+    sigma = abs(value) * math.hypot(slope_sigma / slope, used_sigma / (used - 1.0))
+    return value, sigma, used, used_sigma
+
+
+def _gyro_phase_with_accel_ratio(res: SpinResult, prior: float,
+                                 prior_sigma: float) -> SpinResult:
+    """The gyro phase read with the I3/I1 the accelerometer's wobble line measures.
+
+    Where the accelerometer sees its wobble line (``wobble_rate_rad_s``, fitted
+    freely) and is part of the combination, ``I3/I1 = 1 + wobble rate / spin``,
+    the spin being the combination of the chosen estimators other than the gyro
+    phase (gz when valid). A gyro phase on the nutation line is then read with
+    the inverse-variance mean of that measurement and the prior (``prior`` +-
+    ``prior_sigma``; a prior sigma of 0, a ratio given as known, leaves it
+    alone): ``slope / (I3/I1 - 1)``, nearly ``slope x spin / wobble rate`` when
+    the measurement is the sharper. That value follows the reference spin, so
+    it is marked ``depends_on`` and the combination does not count it again
+    (the value with the prior alone stays in the diagnostics).
+    """
+    acc, gp = res.estimates.get("accel_fit"), res.estimates.get("gyro_phase")
+    if acc is None or gp is None or not acc.valid or "accel_fit" in res.rejected:
+        return res
+    w = float(acc.diagnostics.get("wobble_rate_rad_s", math.nan))
+    w_sigma = float(acc.diagnostics.get("wobble_rate_sigma_rad_s", math.nan))
+    others = [e for m, e in res.estimates.items() if m != "gyro_phase" and e.valid
+              and m not in res.rejected and not e.diagnostics.get("depends_on")]
+    if not (np.isfinite(w) and np.isfinite(w_sigma) and others):
+        return res
+    ref, ref_sigma, _ = _weighted_mean([e.spin_rad_s for e in others],
+                                       [e.sigma_rad_s for e in others])
+    if not (np.isfinite(ref) and ref * w > 0):
+        return res
+    ratio = 1.0 + w / ref
+    ratio_sigma = abs(w / ref) * math.hypot(w_sigma / w, ref_sigma / ref)
+    out = replace(res, inertia_ratio_accel=ratio, inertia_ratio_accel_sigma=ratio_sigma)
+    d = gp.diagnostics
+    if not (gp.valid and str(d.get("reading", "")).startswith("nutation") and "slope" in d
+            and "gyro_phase" not in res.rejected and prior_sigma > 0 and ratio_sigma > 0):
+        return out
+    slope, slope_sigma = float(d["slope"]), float(d.get("sigma", math.nan))
+    if not (np.isfinite(slope_sigma) and slope * w > 0):
+        return out
+    value, sigma, used, used_sigma = nutation_reading(slope, slope_sigma, (prior, prior_sigma),
+                                                      (ratio, ratio_sigma))
+    names = "/".join(e.method for e in others)
+    nd = dict(d, depends_on=tuple(e.method for e in others), prior_spin_rad_s=gp.spin_rad_s,
+              prior_sigma_rad_s=gp.sigma_rad_s, inertia_ratio_used=used,
+              inertia_ratio_used_sigma=used_sigma, inertia_ratio_source="accel wobble line",
+              ratio_prior=(prior, prior_sigma), ratio_accel=(ratio, ratio_sigma))
+    note = (f"I3/I1 {used:.3f} +- {used_sigma:.3f}: the accelerometer's wobble line against "
+            f"{names} ({ratio:.3f} +- {ratio_sigma:.3f}) with the prior (not counted again "
+            "in the combination)")
+    est = dict(res.estimates)
+    est["gyro_phase"] = SpinEstimate("gyro_phase", value, sigma, True,
+                                     "; ".join(x for x in (gp.reason, note) if x), nd)
+    return replace(out, estimates=est)
 
 
 #: relative spin decay (1/s) assumed when the window cannot measure it, and its sigma:

@@ -27,6 +27,7 @@ from host.flight.spin_fit import (
     _ar1_inflation,
     _circle_centre,
     _line_basis,
+    _line_freqs,
     _phase_quality,
     _refine_line,
     _runs,
@@ -205,6 +206,88 @@ def _accel_piece(t, z, low, top, ks, k0, decisive_chi2):
     return main
 
 
+#: the wobble line's frequency is searched within these factors of (I3/I1 - 1) spin (I3/I1
+#: about 1.6-2.3): the air line (-spin) and the harmonic (2 (I3/I1 - 1) spin) stay outside
+WOBBLE_SEARCH_K = (0.6, 1.3)
+#: the wobble line counts as seen (its frequency measures I3/I1) when adding it lowers the
+#: residual by this chi2, summed over the pieces
+WOBBLE_LINE_CHI2 = 25.0
+
+
+def _wobble_line(pieces: list[dict]) -> dict:
+    """The accelerometer's wobble line, its frequency fitted freely (the air line held).
+
+    Per piece the frequency of the wobble line is searched over
+    ``WOBBLE_SEARCH_K`` times (I3/I1 - 1) spin with the air line at the piece's
+    fitted -spin (Brent on the residual; sigma from its curvature, lag-1
+    inflated); the line's chi2 is the residual drop it gives over the air line
+    (and harmonic) alone. Pieces overlap by half: the inverse-variance mean's
+    sigma is multiplied by sqrt(2). Returns ``wobble_rate_rad_s`` (signed,
+    NaN when no piece has the line), its sigma, ``wobble_line_chi2`` (summed)
+    and ``wobble_ratio`` = 1 + rate / air-line spin (the accelerometer alone).
+    """
+    rates, sigmas, spins, chi2 = [], [], [], 0.0
+    for p in pieces:
+        model: LineModel = p["model"]
+        t, z = p["tz"]
+        tau = t - model.t_ref
+        lf = LineFit(tau, z, model.half, model.nyq)
+        s = -model.w_air
+        lo, hi = sorted((WOBBLE_SEARCH_K[0] * model.w_nut, WOBBLE_SEARCH_K[1] * model.w_nut))
+        if not hi > lo or abs(hi) >= _LINE_NYQ_WOBBLE * model.nyq:
+            continue
+        step = np.pi / (8.0 * model.half)
+        grid = np.arange(lo, hi + step, step)
+        rss = lf.rss_many([(model.w_air, float(g)) for g in grid])
+        i = int(np.argmin(rss))
+        if i in (0, grid.size - 1):
+            continue                       # at the search's edge: no line inside it
+        w_air = model.w_air
+        w, r0 = minimize_bounded(lambda g, lf=lf, w_air=w_air: lf.rss(w_air, g),
+                                 float(grid[i - 1]), float(grid[i + 1]), 1e-6 * abs(s))
+        freqs = _line_freqs(lf.half, w_air, w, lf.nyq)
+        if len(freqs) < 2 or abs(freqs[1] - w) > 1e-9:
+            continue                       # the line folded or dropped next to the air line
+        without = [f for k, f in enumerate(freqs) if k != 1]
+        r_without = lf.ls.rss(np.exp(1j * np.multiply.outer(tau, np.asarray(without))))
+        n = tau.size
+        dof = max(2 * n - 2 * (len(freqs) + 4) - 1, 1)
+        s2 = r0 / dof
+        h = np.pi / (20.0 * 2.0 * model.half)
+        curv = (lf.rss(model.w_air, w + h) - 2 * r0 + lf.rss(model.w_air, w - h)) / h**2
+        if not (s2 > 0 and curv > 0):
+            continue
+        basis = np.exp(1j * np.multiply.outer(tau, np.asarray(freqs)))
+        coef, *_ = np.linalg.lstsq(np.column_stack([basis, np.vander(tau / model.half, 4,
+                                                                     increasing=True)]),
+                                   z, rcond=None)
+        res = z - np.column_stack([basis, np.vander(tau / model.half, 4, increasing=True)]) @ coef
+        infl = max(_ar1_inflation(res.real), _ar1_inflation(res.imag))
+        line_chi2 = (r_without - r0) / s2 / infl**2
+        chi2 += line_chi2
+        if line_chi2 < 4.0:
+            continue                       # this piece does not see the line
+        rates.append(w)
+        sigmas.append(math.sqrt(2.0 * s2 / curv) * infl)
+        spins.append(s)
+    out = dict(wobble_rate_rad_s=math.nan, wobble_rate_sigma_rad_s=math.nan,
+               wobble_line_chi2=chi2, wobble_ratio=math.nan)
+    if not rates or chi2 < WOBBLE_LINE_CHI2:
+        return out
+    w, sig, _ = _weighted_mean(rates, sigmas)
+    sig *= math.sqrt(2.0) if len(rates) > 1 else 1.0
+    if len(rates) >= 3:
+        sig = max(sig, float(np.std(rates, ddof=1)) / math.sqrt(len(rates) / 2.0))
+    out.update(wobble_rate_rad_s=float(w), wobble_rate_sigma_rad_s=float(sig),
+               wobble_ratio=float(1.0 + w / np.mean(spins)))
+    return out
+
+
+#: the wobble line is measured only below this fraction of the Nyquist rate (closer, it
+#: folds onto other frequencies)
+_LINE_NYQ_WOBBLE = 0.9
+
+
 def _line_details(tau, z, half, fit, nyq, n, t_ref) -> dict | None:
     """Sigma (curvature of the rss), the model and which line is the larger, of one fit."""
     s, rss, k = fit
@@ -297,6 +380,7 @@ def spin_from_accel(rec: Recording, omega_min: float = DEFAULT_MIN_SPIN_RAD_S,
         if isinstance(out, str):
             reasons.append(out)
         else:
+            out["tz"] = (t[i:j][ok], z_all[i:j][ok])
             pieces.append(out)
     diag: dict = dict(n_pieces=len(bounds), rejected=reasons,
                       pieces=[(LinePart(p["model"], 0), LinePart(p["model"], 1), p["t0"], p["t1"])
@@ -333,6 +417,7 @@ def spin_from_accel(rec: Recording, omega_min: float = DEFAULT_MIN_SPIN_RAD_S,
         return _invalid(m, f"at the Nyquist rate ({w:.1f} of {nyq:.1f} rad/s)", **diag)
     spin, f = _nutation_corrected(rec, sign * w, inertia_ratio)
     diag["nutation_factor"] = f
+    diag.update(_wobble_line([p for p, u in zip(pieces, use, strict=True) if u]))
     sigma = math.hypot(sigma / f, SYSTEMATIC_REL["accel_fit"] * spin, FRAME_TURN_RAD_S)
     diag["reading"] = "decisive"
     if abs(score) < decisive_chi2:
