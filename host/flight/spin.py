@@ -407,7 +407,7 @@ def estimate_spin(rec: Recording, inertia_ratio: float = DEFAULT_INERTIA_RATIO,
     res = combine(est, k_sigma, model)
     res = _reread_rejected(res, model, k_sigma)
     res = _with_measured_ratio(res)
-    res = _gyro_phase_with_accel_ratio(res, inertia_ratio, inertia_ratio_sigma)
+    res = _gyro_phase_with_accel_ratio(res, inertia_ratio, inertia_ratio_sigma, k_sigma)
     if release_s is not None and rec.n:
         res = spin_at_release(res, rec, release_s)
     return res
@@ -515,8 +515,8 @@ def nutation_reading(slope: float, slope_sigma: float, prior: tuple[float, float
     return value, sigma, used, used_sigma
 
 
-def _gyro_phase_with_accel_ratio(res: SpinResult, prior: float,
-                                 prior_sigma: float) -> SpinResult:
+def _gyro_phase_with_accel_ratio(res: SpinResult, prior: float, prior_sigma: float,
+                                 k_sigma: float) -> SpinResult:
     """The gyro phase read with the I3/I1 the accelerometer's wobble line measures.
 
     Where the accelerometer sees its wobble line (``wobble_rate_rad_s``, fitted
@@ -566,7 +566,10 @@ def _gyro_phase_with_accel_ratio(res: SpinResult, prior: float,
     est = dict(res.estimates)
     est["gyro_phase"] = SpinEstimate("gyro_phase", value, sigma, True,
                                      "; ".join(x for x in (gp.reason, note) if x), nd)
-    return replace(out, estimates=est)
+    again = combine(est, k_sigma, res.signal_model)
+    return replace(again, inertia_ratio_measured=res.inertia_ratio_measured,
+                   inertia_ratio_sigma=res.inertia_ratio_sigma, inertia_ratio_accel=ratio,
+                   inertia_ratio_accel_sigma=ratio_sigma)
 
 
 #: relative spin decay (1/s) assumed when the window cannot measure it, and its sigma:

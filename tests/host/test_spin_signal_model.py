@@ -10,7 +10,7 @@ import pytest
 from freebody_model import BodyThrow, integrate, recording
 
 from host.flight.signal_model import Reading, SignalModel, from_gyro_z
-from host.flight.spin import estimate_spin
+from host.flight.spin import combine, estimate_spin
 from host.flight.spin_methods import (
     SpinEstimate,
     spin_from_gyro_phase,
@@ -199,3 +199,39 @@ def test_reread_finds_the_magnetometers_nutation_line():
     assert out[1] == pytest.approx(s_true)
     assert model.reread("mag_phase", -s_true, 0.1, s_true, 0.05) is None
     assert model.lines(s_true)["mag nutation"] == pytest.approx(0.93 * s_true)
+
+
+@pytest.mark.parametrize(("ratio", "r_z"), [(2.04, 0.01), (1.86, 0.0)])
+def test_the_accelerometers_wobble_line_measures_the_inertia_ratio(ratio, r_z):
+    # gz clipped; the accelerometer sees its wobble line at (r - 1) w3 (strongly with the
+    # sensor 10 mm off the disc plane). Its rate over the spin the magnetometer and the
+    # accelerometer measure gives r; the gyro phase read with it instead of the prior
+    # 1.93 +- 0.05 (before: -55.92 for ratio 2.04, -46.24 for 1.86, true -50)
+    p = BodyThrow(spin_rad_s=-50.0, inertia_ratio=ratio, wobble_rad_s=2.5, duration_s=2.0,
+                  gyro_limit_rad_s=34.9, r_acc_m=(0.02, -0.01, r_z))
+    rec = recording(p)
+    w, _, _ = integrate(p, rec.t_s - rec.t_s[0])
+    true_w3 = float(np.mean(w[:, 2]))
+    res = estimate_spin(rec)
+    acc = res.estimates["accel_fit"].diagnostics
+    assert acc["wobble_line_chi2"] >= 25.0
+    assert abs(res.inertia_ratio_accel - ratio) <= 3.0 * res.inertia_ratio_accel_sigma
+    assert res.inertia_ratio_accel_sigma < 0.03
+    gp = res.estimates["gyro_phase"]
+    assert gp.diagnostics["depends_on"] == ("accel_fit", "mag_phase")
+    assert abs(gp.diagnostics["prior_spin_rad_s"] / true_w3 - 1.0) > 0.05
+    assert abs(gp.spin_rad_s - true_w3) <= 3.0 * gp.sigma_rad_s
+    assert gp.spin_rad_s == pytest.approx(true_w3, rel=0.01)
+    # it follows the others' spin: the combination does not count it again
+    others = {m: e for m, e in res.estimates.items() if m != "gyro_phase"}
+    again = combine(others, model=res.signal_model)
+    assert res.spin_rad_s == pytest.approx(again.spin_rad_s, rel=1e-12)
+    assert "gyro_phase" not in res.rejected
+
+
+def test_a_known_inertia_ratio_is_not_replaced_by_the_wobble_line():
+    p = BodyThrow(spin_rad_s=-50.0, inertia_ratio=1.93, wobble_rad_s=2.5, duration_s=2.0,
+                  gyro_limit_rad_s=34.9, r_acc_m=(0.02, -0.01, 0.01))
+    res = estimate_spin(recording(p), inertia_ratio_sigma=0.0)
+    assert np.isfinite(res.inertia_ratio_accel)
+    assert "depends_on" not in res.estimates["gyro_phase"].diagnostics

@@ -183,6 +183,22 @@ def _release_and_wobble(found: list, rows: list) -> None:
           and abs(r["combined"] / r["true_spin"] - 1) <= 0.01]
     print(f"combined within 1 % of the true mean: {len(ok)}/{len(long_)} flights >= 1 s "
           f"({100 * len(ok) / max(len(long_), 1):.1f} %)")
+    # the flights the combination decided (sign known, a value): an undecided flight says
+    # so instead of giving a number
+    decided = [r for r in long_ if r["found"] and r.get("sign") != "unknown"
+               and np.isfinite(r["combined"])]
+    print(f"  on the flights it decided: {len(ok)}/{len(decided)} "
+          f"({100 * len(ok) / max(len(decided), 1):.1f} %); undecided "
+          f"{len(long_) - len(decided)}")
+    for r in long_:
+        if r in ok:
+            continue
+        nyq = math.pi * r["rate"]
+        valid = [m for m in METHODS if np.isfinite(r.get(m, math.nan))]
+        print(f"  miss: {r['rate']:.0f} Hz, spin {r['true_spin']:+.2f} rad/s "
+              f"({abs(r['true_spin']) / nyq:.3f} x Nyquist), {r['duration']:.2f} s, "
+              f"combined {r.get('combined', math.nan):+.2f} ({r.get('sign')}), valid: "
+              f"{','.join(valid) or 'none'}, gyro clip {r['clip_kind']}, I3/I1 {r['ratio']}")
     rel = np.array([abs(r["release"] / r["true_release"] - 1) * 100 for r in found
                     if np.isfinite(r.get("release", math.nan))])
     mean_as = np.array([abs(r["combined"] / r["true_release"] - 1) * 100 for r in found
