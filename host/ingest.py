@@ -424,6 +424,10 @@ def flight_row(mf: MeasuredFlight) -> dict:
     # estimators measured is the disc's I3/I1 (docs/ingest.md)
     row["inertia_ratio_measured"] = _f(s.inertia_ratio_measured)
     row["inertia_ratio_sigma"] = _f(s.inertia_ratio_sigma)
+    # the accelerometer's wobble-line rate over that spin, where the line is seen: the
+    # gyro phase is read with it (combined with the prior)
+    row["inertia_ratio_accel"] = _f(s.inertia_ratio_accel)
+    row["inertia_ratio_accel_sigma"] = _f(s.inertia_ratio_accel_sigma)
     w = fr.wobble
     row.update({
         "wobble_mean_rad_s": _f(w.mean_rad_s), "wobble_max_rad_s": _f(w.max_rad_s),

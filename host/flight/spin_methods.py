@@ -236,7 +236,7 @@ def _wobble_line(pieces: list[dict]) -> dict:
         lo, hi = sorted((WOBBLE_SEARCH_K[0] * model.w_nut, WOBBLE_SEARCH_K[1] * model.w_nut))
         if not hi > lo or abs(hi) >= _LINE_NYQ_WOBBLE * model.nyq:
             continue
-        step = np.pi / (8.0 * model.half)
+        step = np.pi / (4.0 * model.half)      # 4 points per resolution width 2 pi / span
         grid = np.arange(lo, hi + step, step)
         rss = lf.rss_many([(model.w_air, float(g)) for g in grid])
         i = int(np.argmin(rss))
