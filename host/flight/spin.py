@@ -567,6 +567,8 @@ def _gyro_phase_with_accel_ratio(res: SpinResult, prior: float, prior_sigma: flo
     est["gyro_phase"] = SpinEstimate("gyro_phase", value, sigma, True,
                                      "; ".join(x for x in (gp.reason, note) if x), nd)
     again = combine(est, k_sigma, res.signal_model)
+    if np.isfinite(res.spin_rad_s) and not np.isfinite(again.spin_rad_s):
+        return out      # the gyro phase was needed to decide: kept as an estimate of its own
     return replace(again, inertia_ratio_measured=res.inertia_ratio_measured,
                    inertia_ratio_sigma=res.inertia_ratio_sigma, inertia_ratio_accel=ratio,
                    inertia_ratio_accel_sigma=ratio_sigma)
