@@ -90,6 +90,7 @@ __all__ = [
     "failed",
     "fit_sinusoid",
     "nutation_factor",
+    "nutation_reading",
     "nyquist_rad_s",
     "phase_curve",
     "phase_slope",
