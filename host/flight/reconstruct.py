@@ -36,13 +36,18 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from host.flight.airdata import ACC_BIAS_SIGMA_MPS2, AirData, air_data
-from host.flight.reconstruct_mag import field_values, mag_fit, mag_measured, mag_rms
+from host.flight.reconstruct_mag import (
+    MIN_MAG_WINDOWS,
+    field_values,
+    mag_fit,
+    mag_measured,
+    mag_rms,
+)
 from host.recording import Recording
 from host.sim.aero import ARRAY
 from host.sim.batch import initial_states
@@ -71,11 +76,26 @@ AMBIGUOUS_DCHI2 = 4.0
 #: damps the nutation above ~2 rad per step and the spin then drifts)
 MAX_STEP_S = 0.025
 NUTATION_STEP_RAD = 1.8
+#: a solver stopped at its batch limit is still converged when the Gauss-Newton step
+#: left is shorter than this many sigmas (the polish's tolerances are tighter than that)
+CONVERGED_STEP_SIGMA = 0.3
 #: most batches of the stacked pair's fit and of its polish
 PAIR_NFEV = 25
 POLISH_NFEV = 12
 #: release columns whose simulations are kept
 CACHE_ROWS = 8
+#: long flights are fitted over growing spans (continuation): first the windows that end
+#: within FIRST_SPAN_S of the release, then spans SPAN_GROWTH times longer, then the whole
+#: flight, each stage started from the last (at most STAGE_NFEV batches per stage). The
+#: late, stalled part of a long flight depends on the release so nonlinearly that a
+#: start from the air data alone ended in local minima (bench flights 8, 40, 79: reduced
+#: chi-square 3-30 where the truth gives 1)
+FIRST_SPAN_S = 2.0
+SPAN_GROWTH = 1.6
+STAGE_NFEV = 10
+#: spin prior's floor (relative) in a partial stage: the estimate is the flight's mean,
+#: which a part of the flight need not have
+STAGE_SPIN_PRIOR_REL = 0.05
 #: forward-difference steps of the dynamic parameters
 _STEPS = np.array([0.02, math.radians(0.1), math.radians(0.1), math.radians(0.1), 0.05])
 _LO = np.array([3.0, math.radians(-30), math.radians(-40), math.radians(-75), -300.0,
@@ -329,6 +349,23 @@ class _Problem:
             out.append((r0, J))
         return out
 
+    def head(self, n_windows: int, t_lo: np.ndarray, t_hi: np.ndarray,
+             spin_rad_s: float) -> _Problem:
+        """The same problem over the first ``n_windows`` windows only (a stage of the
+        continuation), simulated to the end of the last of them."""
+        grid = make_grid(t_lo[:n_windows], t_hi[:n_windows], float(t_hi[n_windows - 1]),
+                         spin_rad_s, self.p)
+        prior = self.spin_prior
+        if prior is not None:
+            prior = (prior[0], max(prior[1], STAGE_SPIN_PRIOR_REL * abs(prior[0])))
+        mag = None
+        if self.mag is not None:
+            mag = self.mag[:n_windows]
+            if np.count_nonzero(np.isfinite(mag[:, 0])) < MIN_MAG_WINDOWS:
+                mag = None
+        return _Problem(grid, self.p, self.meas[:n_windows], self.sig[:n_windows], prior,
+                        self.bias_sigma, self.height_prior, mag)
+
     def simulated(self, x: np.ndarray) -> np.ndarray:
         """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
         key = x[:N_DYN].tobytes()
@@ -432,11 +469,11 @@ def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.nd
     return starts
 
 
-def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
-    """Both starts fitted as one least-squares problem (stacked parameters, block-diagonal
-    Jacobian: one batch per iteration for both), then both polished the same way.
-    Returns the better one's solver result (x, cost, status, message) and the other's
-    (x, cost)."""
+def _stacked(prob: _Problem, starts: list[np.ndarray], max_nfev: int, xtol: float,
+             ftol: float):
+    """Both starts fitted as one least-squares problem (stacked parameters,
+    block-diagonal Jacobian: one batch per iteration for both); the solver's result
+    and the two parameter vectors."""
     k = len(PARAMS)
 
     def split(z):
@@ -452,21 +489,46 @@ def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
         J[ra.size:, k:] = Jb
         return J
 
-    z0 = np.concatenate(starts)
-    sol = least_squares(fun, z0, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
-                        x_scale="jac", method="dogbox", xtol=1e-4, ftol=1e-3, max_nfev=PAIR_NFEV)
-    # both polished, stacked again: a start of the right roll sign that was behind when
-    # the pair stopped (its tolerances are on the sum of both costs) gets its chance, at
-    # the batches of polishing one
-    pol = least_squares(fun, sol.x, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
-                        x_scale="jac", method="dogbox", xtol=1e-5, ftol=1e-5,
-                        max_nfev=POLISH_NFEV)
-    X = split(pol.x)
-    costs = [0.5 * float(np.dot(r, r)) for r, _ in prob.evaluate_many(X)]
-    order = np.argsort(costs)
-    best = SimpleNamespace(x=X[order[0]], cost=costs[order[0]], status=pol.status,
-                           message=pol.message)
-    return best, (X[order[1]], costs[order[1]])
+    sol = least_squares(fun, np.concatenate(starts), jac=jac,
+                        bounds=(np.tile(_LO, 2), np.tile(_HI, 2)), x_scale="jac",
+                        method="dogbox", xtol=xtol, ftol=ftol, max_nfev=max_nfev)
+    return sol, list(split(sol.x))
+
+
+def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
+    """Both starts fitted side by side (_stacked), then each polished on its own.
+    Returns the better one's solver result (x, cost, status, message) and the other's
+    (x, cost)."""
+    _, xs = _stacked(prob, starts, PAIR_NFEV, 1e-4, 1e-3)
+    # each polished on its own: stacked, the two shared one trust region, and a start
+    # still far from its minimum kept the steps of the other short (bench flights 9, 21:
+    # the polish stopped at its limit 1.4-1.8 sigma from the minimum, which a single
+    # polish reached in 3-4 batches)
+    pols = [_polish(prob, x) for x in xs]
+    order = np.argsort([p.cost for p in pols])
+    best, other = pols[order[0]], pols[order[1]]
+    return best, (other.x, float(other.cost))
+
+
+def _polish(prob: _Problem, x0: np.ndarray):
+    return least_squares(lambda x: prob.evaluate(x)[0], x0, jac=lambda x: prob.evaluate(x)[1],
+                         bounds=(_LO, _HI), x_scale="jac", method="dogbox", xtol=1e-5,
+                         ftol=1e-5, max_nfev=POLISH_NFEV)
+
+
+def spans(t_hi_s: np.ndarray) -> list[int]:
+    """Window counts of the continuation's stages (the last: all windows)."""
+    n = int(t_hi_s.size)
+    out: list[int] = []
+    span = FIRST_SPAN_S
+    while True:
+        k = int(np.searchsorted(t_hi_s, span, side="right"))
+        if k >= n or (t_hi_s[-1] - span) < 0.25 * span:
+            break
+        if k >= MIN_WINDOWS and (not out or k > out[-1]):
+            out.append(k)
+        span *= SPAN_GROWTH
+    return [*out, n]
 
 
 def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: float,
@@ -512,8 +574,13 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
     prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
                     mag_measured(f) if use_mag else None)
-    starts = _warm_start(prob, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
+    stages = [prob.head(k, f.t_lo_s, f.t_hi_s, spin_rad_s) for k in spans(f.t_hi_s)[:-1]]
+    first = stages[0] if stages else prob
+    starts = _warm_start(first, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
+    for st in stages:
+        _, starts = _stacked(st, starts, STAGE_NFEV, 1e-4, 1e-3)
     sol, alt = _fit_pair(prob, starts)
+    prob.nfev += sum(st.nfev for st in stages)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
 
 
@@ -521,6 +588,13 @@ def _skipped_factory(dur: float):
     def skip(attitude: str, reason: str, air: AirData | None = None) -> Reconstruction:
         return Reconstruction("skipped", attitude, reason, measured_time_s=dur, air=air)
     return skip
+
+
+def remaining_step(r: np.ndarray, J: np.ndarray) -> float:
+    """Length, in sigmas of the fit's own covariance, of the Gauss-Newton step left
+    from a point with residuals r and Jacobian J: sqrt(r^T J (J^T J)^-1 J^T r)."""
+    g = J.T @ r
+    return float(math.sqrt(max(float(g @ np.linalg.pinv(J.T @ J) @ g), 0.0)))
 
 
 def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
@@ -568,7 +642,10 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     if on_bound:
         reasons.append("on a bound: " + ", ".join(on_bound))
     if sol.status <= 0:
-        reasons.append(f"solver: {sol.message}")
+        step = remaining_step(r, J)
+        if step > CONVERGED_STEP_SIGMA:
+            reasons.append(f"solver stopped at its batch limit {step:.1f} sigma from the "
+                           "minimum")
     if (alt is not None and np.sign(alt[0][3]) != np.sign(sol.x[3])
             and 2.0 * (alt[1] - sol.cost) < AMBIGUOUS_DCHI2):
         dchi2 = 2.0 * (alt[1] - sol.cost)

@@ -235,3 +235,29 @@ def test_ingest_disc_mistakes_are_one_usage_line(argv, message, capsys):
     assert main(["ingest", card, *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
+
+
+def test_long_flights_are_fitted_over_growing_spans():
+    from host.flight.reconstruct import FIRST_SPAN_S, MIN_WINDOWS, SPAN_GROWTH, spans
+    t_hi = 0.1 + 0.15 * np.arange(1, 35)          # 34 windows, a 5.3 s flight
+    k = spans(t_hi)
+    assert k[-1] == t_hi.size and k == sorted(set(k))
+    assert t_hi[k[0] - 1] <= FIRST_SPAN_S < t_hi[k[0]]
+    assert t_hi[k[1] - 1] <= FIRST_SPAN_S * SPAN_GROWTH < t_hi[k[1]]
+    assert len(k) == 3
+    # a flight not much longer than the first span is fitted in one go
+    assert spans(0.1 + 0.15 * np.arange(1, 14)) == [13]
+    assert all(n >= MIN_WINDOWS for n in spans(0.1 + 0.5 * np.arange(1, 12)))
+
+
+def test_the_step_left_to_the_minimum_is_measured_in_sigmas():
+    from host.flight.reconstruct import remaining_step
+    rng = np.random.default_rng(1)
+    J = rng.normal(size=(40, 3))
+    y = rng.normal(size=40)
+    x_min = np.linalg.lstsq(J, y, rcond=None)[0]
+    assert remaining_step(J @ x_min - y, J) < 1e-9
+    # a point d away: the step back has the Mahalanobis length of d under (J^T J)^-1
+    d = np.array([0.3, -0.2, 0.1])
+    expect = math.sqrt(d @ (J.T @ J) @ d)
+    assert remaining_step(J @ (x_min + d) - y, J) == pytest.approx(expect, rel=1e-9)
