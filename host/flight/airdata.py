@@ -395,4 +395,8 @@ def classify(f_n: np.ndarray, s_n: np.ndarray) -> tuple[str, str]:
         return "rolling", "the normal force changes sign during the flight: the disc rolls over"
     if up.any():
         return "upright", "some windows with no significant normal force"
+    if down.any():
+        # e.g. a hammer: near edge-on at release, then past vertical
+        return "inverted", (f"normal force along -z in {int(down.sum())} of {int(ok.sum())} "
+                            "windows and along +z in none: flying upside down")
     return "unknown", "no significant normal force"

@@ -40,7 +40,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from host.flight.airdata import ACC_BIAS_SIGMA_MPS2, AirData, air_data
+from host.flight.airdata import (
+    ACC_BIAS_SIGMA_MPS2,
+    MIN_WINDOW_SAMPLES,
+    AirData,
+    air_data,
+)
 from host.flight.reconstruct_mag import (
     MIN_MAG_WINDOWS,
     field_values,
@@ -62,8 +67,10 @@ N_DYN = 5                          # parameters that need a simulation
 HEIGHT_PRIOR_M = (1.0, 0.3)
 #: reduced chi-square above which a fit is flagged poor (residuals twice their sigmas, rms)
 POOR_CHI2 = 4.0
-#: fewest feature windows a fit needs
+#: fewest feature windows a fit needs; a flight too short for that many windows of one
+#: spin turn is cut into MIN_WINDOWS windows of at least SHORT_WINDOW_TURNS of a turn
 MIN_WINDOWS = 3
+SHORT_WINDOW_TURNS = 0.5
 #: floors of the feature sigmas (model and timing error the statistics do not see)
 FORCE_FLOOR_MPS2 = 0.05
 RATE_FLOOR_RAD_S = 0.01
@@ -553,8 +560,15 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
         return skip("unknown", f"too few samples in the air ({max(j - i, 0)})")
     d = resolve_disc(disc)
     p = make_params(d, env)
-    air = air_data(rec.slice(i, j), release_s, spin_rad_s, d, p.rho_kg_m3, offset_m,
-                   acc_bias_sigma_mps2)
+    part = rec.slice(i, j)
+    air = air_data(part, release_s, spin_rad_s, d, p.rho_kg_m3, offset_m, acc_bias_sigma_mps2)
+    short = _short_window_s(part, spin_rad_s)
+    if air.attitude == "upright" and np.count_nonzero(air.valid) < MIN_WINDOWS and short:
+        # a short or slow flight: MIN_WINDOWS shorter windows (down to SHORT_WINDOW_TURNS
+        # of a spin turn; their fits' sigmas grow as the offset and the turning force
+        # separate less well over less of a turn)
+        air = air_data(part, release_s, spin_rad_s, d, p.rho_kg_m3, offset_m,
+                       acc_bias_sigma_mps2, window_s=short)
     if air.attitude != "upright":
         return skip(air.attitude, air.reason or "not an upright flight", air)
     v0, _, a0, _ = air.at_release()
@@ -582,6 +596,20 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
     sol, alt = _fit_pair(prob, starts)
     prob.nfev += sum(st.nfev for st in stages)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
+
+
+def _short_window_s(part: Recording, spin_rad_s: float) -> float | None:
+    """The window length that cuts ``part`` into MIN_WINDOWS windows, or None when such
+    windows would span less than SHORT_WINDOW_TURNS of a spin turn or fewer than
+    MIN_WINDOW_SAMPLES samples."""
+    t = np.asarray(part.t_s, dtype=float)
+    if t.size < 2:
+        return None
+    w = (float(t[-1]) - float(t[0])) / MIN_WINDOWS
+    dt = float(np.median(np.diff(t)))
+    if w * abs(spin_rad_s) < SHORT_WINDOW_TURNS * 2.0 * math.pi or w < MIN_WINDOW_SAMPLES * dt:
+        return None
+    return w * (1.0 - 1e-9)      # MIN_WINDOWS whole windows despite rounding
 
 
 def _skipped_factory(dur: float):

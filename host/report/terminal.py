@@ -158,6 +158,11 @@ def print_table(res: IngestResult, sims: list | None = None, out: TextIO | None 
     for cells in rows:
         print("  ".join(v.rjust(w) for v, w in zip(cells, width, strict=True)).rstrip(),
               file=out)
+    if recon:          # why a flight has no reconstructed release
+        for mf in res.flights:
+            d = simd.get(mf.number, {})
+            if d.get("recon_status") == "skipped":
+                print(f"flight {mf.number}: not reconstructed: {d.get('error')}", file=out)
     if legend:
         for line in LEGEND:
             print(line, file=out)

@@ -104,3 +104,14 @@ def test_the_in_plane_force_turns_at_minus_the_spin(flight):
     p_true = np.interp(ad.t_s, fl.t_s, np.sum(wt * xf, axis=1))
     assert np.max(np.abs(ad.features.p_rad_s - p_true)) < 0.1
     assert np.max(np.abs(p_true)) > 0.2          # there is something to see
+
+
+def test_a_flight_with_only_downward_normal_force_is_inverted_not_unknown():
+    from host.flight.airdata import classify
+    s = np.full(4, 0.3)
+    # near edge-on at first (not significant), then along -z: a hammer past vertical
+    kind, why = classify(np.array([-0.6, -2.5, -3.5, -5.0]), s)
+    assert kind == "inverted" and "3 of 4 windows" in why
+    assert classify(np.array([-0.6, 0.5, -0.2, 0.1]), s)[0] == "unknown"
+    assert classify(np.array([-0.6, 2.5, 3.5, 5.0]), s)[0] == "upright"
+    assert classify(np.array([-2.6, 2.5, 3.5, 5.0]), s)[0] == "rolling"

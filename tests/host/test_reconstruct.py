@@ -197,11 +197,21 @@ def test_ingest_reconstructs_by_default_with_fields_plots_and_predictions(tmp_pa
     assert any(r["field_inclination_deg"] is not None for r in fitted)
     skipped = [r for r in rows if r["recon_status"] == "skipped"]
     assert all(r["release_speed_m_s"] is None and r["recon_note"] for r in skipped)
-    # the hammer: not upright (with the wind-tunnel disc it flies near edge-on, 12-41 deg
-    # past vertical, too little normal force to call it inverted: "unknown")
+    # the hammer: not upright (with the wind-tunnel disc it flies near edge-on, then past
+    # vertical: the normal force is along -z where it is significant), and the table says
+    # why it has no release
     i_hammer = next(f["index"] for f in truth["flights"] if f["kind"] == "hammer")
     hammer = next(r for r in rows if r["index"] == i_hammer)
-    assert hammer in skipped and hammer["recon_note"].startswith(("inverted", "unknown"))
+    assert hammer in skipped and hammer["recon_note"].startswith("inverted")
+    assert f"flight {i_hammer}: not reconstructed: {hammer['recon_note']}" in table
+    # the 1.1 s slow throw is fitted (three windows shorter than a spin turn), with sigma
+    i_slow = next(f["index"] for f in truth["flights"] if f["kind"] == "slow")
+    slow = next(r for r in rows if r["index"] == i_slow)
+    t_slow = truth["flights"][i_slow - 1]["release"]
+    assert slow in fitted
+    err = slow["release_speed_m_s"] - t_slow["speed_mps"]
+    assert abs(err) < 3 * slow["release_speed_sigma_m_s"]
+    assert skipped == [hammer]
     sims = {d["index"]: d for d in doc["simulations"]}
     for r in fitted:
         d = sims[r["index"]]
