@@ -48,11 +48,13 @@ from host.flight.airdata import (
 )
 from host.flight.reconstruct_mag import (
     MIN_MAG_WINDOWS,
+    axial_offset_at_rest,
     field_values,
     mag_fit,
     mag_measured,
     mag_rms,
 )
+from host.flight.reconstruct_mag import PRIOR_T as MAG_PRIOR_T
 from host.recording import Recording
 from host.sim.batch import initial_states
 from host.sim.discs import DiscParams, resolve_disc
@@ -297,6 +299,7 @@ class _Problem:
     bias_sigma: float
     height_prior: tuple[float, float]
     mag: np.ndarray | None = None         # (n_windows, 2): field along the axis and sigma
+    mag_prior: tuple[float, float] = MAG_PRIOR_T    # its axial offset's prior (T)
     nfev: int = 0
     _cache: dict = field(default_factory=dict)
 
@@ -354,7 +357,7 @@ class _Problem:
             if np.count_nonzero(np.isfinite(mag[:, 0])) < MIN_MAG_WINDOWS:
                 mag = None
         return _Problem(grid, self.p, self.meas[:n_windows], self.sig[:n_windows], prior,
-                        self.bias_sigma, self.height_prior, mag)
+                        self.bias_sigma, self.height_prior, mag, self.mag_prior)
 
     def simulated(self, x: np.ndarray) -> np.ndarray:
         """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
@@ -390,7 +393,7 @@ class _Problem:
             mean_spin = float(np.mean(sim[:, 4]))
             out.append(np.array([(mean_spin - self.spin_prior[0]) / self.spin_prior[1]]))
         if self.mag is not None:
-            out.append(mag_fit(self.mag, sim[:, 6:9])[0])
+            out.append(mag_fit(self.mag, sim[:, 6:9], self.mag_prior)[0])
         h0, sh = self.height_prior
         # catch <= landing: the disc is still above the ground at the catch
         above = x[6] + dz
@@ -570,7 +573,8 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
                                                  SPIN_PRIOR_REL * abs(spin_rad_s)))
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
     prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
-                    mag_measured(f) if use_mag else None)
+                    mag_measured(f) if use_mag else None,
+                    axial_offset_at_rest(rec) or MAG_PRIOR_T)
     stages = [prob.head(k, f.t_lo_s, f.t_hi_s, spin_rad_s) for k in spans(f.t_hi_s)[:-1]]
     first = stages[0] if stages else prob
     starts = _warm_start(first, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
@@ -632,7 +636,8 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     win = prob.simulated(sol.x)
     observable["heading_rad"] = "not observable (no wind, no magnetometer): taken as 0"
     if prob.mag is not None:
-        field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable)
+        field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable,
+                     prob.mag_prior)
     diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
     # the rates' residuals back in rad/s (the fit compares them times |f_x|)
@@ -644,7 +649,7 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     if ph.size:
         rms["phase_step_rad"] = float(np.sqrt(np.mean(ph**2)))
     if prob.mag is not None:
-        rms["mag_axial_T"] = mag_rms(prob.mag, win[:, 6:9])
+        rms["mag_axial_T"] = mag_rms(prob.mag, win[:, 6:9], prob.mag_prior)
     on_bound = [k for k, v, lo, hi in zip(PARAMS, sol.x, _LO, _HI, strict=True)
                 if k != "height_m" and (v - lo < 1e-4 * (hi - lo) or hi - v < 1e-4 * (hi - lo))]
     reasons = []

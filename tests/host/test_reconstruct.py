@@ -271,3 +271,25 @@ def test_the_step_left_to_the_minimum_is_measured_in_sigmas():
     d = np.array([0.3, -0.2, 0.1])
     expect = math.sqrt(d @ (J.T @ J) @ d)
     assert remaining_step(J @ (x_min + d) - y, J) == pytest.approx(expect, rel=1e-9)
+
+
+def test_the_magnetometer_axial_offset_comes_from_rest_on_both_faces():
+    from host.flight.reconstruct_mag import axial_offset_at_rest
+    rng = np.random.default_rng(4)
+    n = 200
+    up = np.where(np.arange(n) < 120, 1.0, -1.0)          # top face up, then down
+    acc = np.zeros((n, 3))
+    acc[:, 2] = 9.80665 * up
+    b_up, offset = -51e-6, 23e-6                     # field's upward part; hard iron
+    mag = np.zeros((n, 3))
+    mag[:, 2] = b_up * up + offset + rng.normal(0.0, 0.2e-6, n)
+    rec = SimpleNamespace(n=n, acc_mps2=acc, gyro_rad_s=np.zeros((n, 3)), mag_T=mag)
+    b, s = axial_offset_at_rest(rec)
+    assert abs(b - offset) < 0.1e-6 and s >= 1e-6
+    # one face only: the offset and the field's vertical part are one number
+    one = SimpleNamespace(n=120, acc_mps2=acc[:120], gyro_rad_s=np.zeros((120, 3)),
+                          mag_T=mag[:120])
+    assert axial_offset_at_rest(one) is None
+    # spinning: not at rest
+    spin = SimpleNamespace(n=n, acc_mps2=acc, gyro_rad_s=np.full((n, 3), 1.0), mag_T=mag)
+    assert axial_offset_at_rest(spin) is None
