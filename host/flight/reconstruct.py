@@ -66,6 +66,8 @@ PARAMS = ("speed_mps", "launch_angle_rad", "pitch_rad", "roll_rad", "spin_rad_s"
 N_DYN = 5                          # parameters that need a simulation
 #: release height prior (m): a hand's height at release; not observable in the air
 HEIGHT_PRIOR_M = (1.0, 0.3)
+#: the catch cannot come after the landing: a one-sided residual, this sigma (m)
+LANDING_SIGMA_M = 0.02
 #: reduced chi-square above which a fit is flagged poor (residuals twice their sigmas, rms)
 POOR_CHI2 = 4.0
 #: fewest feature windows a fit needs; a flight too short for that many windows of one
@@ -89,7 +91,13 @@ NUTATION_STEP_RAD = 1.8
 CONVERGED_STEP_SIGMA = 0.3
 #: most batches of the stacked pair's fit and of its polish
 PAIR_NFEV = 25
-POLISH_NFEV = 12
+POLISH_NFEV = 30
+#: the start's grid (one batch): the air data's speed times START_SPEEDS (the speed at
+#: release is extrapolated over the first 0.1 s, where a fast throw at a high angle of
+#: attack slows quickly: speed and launch angle trade), launch angles and rolls
+START_SPEEDS = (0.92, 1.0, 1.08)
+START_LAUNCHES_DEG = tuple(float(a) for a in np.arange(-6.0, 25.0, 2.0))
+START_ROLLS_DEG = (-30.0, -15.0, -5.0, 5.0, 15.0, 30.0)
 #: release columns whose simulations are kept
 CACHE_ROWS = 8
 #: long flights are fitted over growing spans (continuation): first the windows that end
@@ -395,10 +403,14 @@ class _Problem:
         if self.mag is not None:
             out.append(mag_fit(self.mag, sim[:, 6:9], self.mag_prior)[0])
         h0, sh = self.height_prior
-        # catch <= landing: the disc is still above the ground at the catch
+        # catch <= landing: the disc is still above the ground at the catch; one-sided,
+        # smoothed over LANDING_SIGMA_M (min(above, 0) has a kink where the solver's
+        # linear model switches the wall on and off: bench flight 58 stopped on it at
+        # reduced chi-square 2.8 with the truth at 0.3)
         above = x[6] + dz
+        wall = 0.5 * (above - math.hypot(above, LANDING_SIGMA_M))
         out.append(np.array([x[5] / self.bias_sigma, (x[6] - h0) / sh,
-                             min(above, 0.0) / 0.02]))
+                             wall / LANDING_SIGMA_M]))
         return np.concatenate(out)
 
 
@@ -429,16 +441,15 @@ def _measured(air: AirData) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.ndarray]:
-    """The best of a coarse grid of launch angles and rolls at the air data's speed and
-    angle of attack (one batch), and the best with the other sign of roll: a turn of
+    """The best of a coarse grid of speeds, launch angles and rolls about the air data's
+    speed, at its angle of attack (one batch), and the best with the other sign of roll: a turn of
     the flight path can be traded against a small change of spin when gz is clipped."""
-    launches = np.radians(np.arange(-6.0, 25.0, 4.0))
-    rolls = np.radians(np.array([-30.0, -15.0, -5.0, 5.0, 15.0, 30.0]))
-    L, R = np.meshgrid(launches, rolls, indexing="ij")
-    L, R = L.ravel(), R.ravel()
+    V, L, R = (g.ravel() for g in np.meshgrid(v0 * np.asarray(START_SPEEDS),
+                                               np.radians(START_LAUNCHES_DEG),
+                                               np.radians(START_ROLLS_DEG), indexing="ij"))
     # pitch such that the angle of attack at release is a0 with this roll
     P = L + np.arcsin(np.clip(math.sin(a0) / np.cos(R), -1.0, 1.0))
-    cols = np.stack([np.full(L.size, v0), L, P, R, np.full(L.size, spin)])
+    cols = np.stack([V, L, P, R, np.full(L.size, spin)])
     win, dz = simulate_features(cols, prob.grid, prob.p)
     prob.nfev += 1
     if prob.spin_prior is not None:
@@ -505,7 +516,7 @@ def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
 
 def _polish(prob: _Problem, x0: np.ndarray):
     return least_squares(lambda x: prob.evaluate(x)[0], x0, jac=lambda x: prob.evaluate(x)[1],
-                         bounds=(_LO, _HI), x_scale="jac", method="dogbox", xtol=1e-5,
+                         bounds=(_LO, _HI), x_scale="jac", method="trf", xtol=1e-5,
                          ftol=1e-5, max_nfev=POLISH_NFEV)
 
 
