@@ -392,9 +392,26 @@ class _Problem:
         # differences, and so the sigmas, absurd for an outlying window)
         return 0.5 * np.sin(2.0 * d) / np.hypot(self.sig[a, 5], self.sig[b, 5])
 
+    def spin_slope(self, sim_gz: np.ndarray) -> tuple[float, np.ndarray]:
+        """The measured spin's change per second beyond the simulated one (a nuisance,
+        solved linearly: the disc's spin damping is the least known of its coefficients,
+        and a recorder bolted on adds to it) and the window times from their weighted
+        mean; (0, tau) when fewer than 3 windows have gz."""
+        t = self.grid.centre @ self.grid.t_s
+        d = self.meas[:, 4] - sim_gz
+        ok = np.isfinite(d)
+        tau = np.zeros_like(t)
+        if np.count_nonzero(ok) < 3:
+            return 0.0, tau
+        w = 1.0 / self.sig[ok, 4] ** 2
+        tau = t - float(np.sum(w * t[ok]) / np.sum(w))
+        return float(np.sum(w * d[ok] * tau[ok]) / np.sum(w * tau[ok] ** 2)), tau
+
     def _residuals(self, x: np.ndarray, sim: np.ndarray, dz: float) -> np.ndarray:
         pred = sim[:, :5].copy()
         pred[:, 0] += x[5]               # the measured normal force includes the bias
+        c, tau = self.spin_slope(sim[:, 4])
+        pred[:, 4] += c * tau
         res = (self.meas[:, :5] - pred) / self.sig[:, :5]
         out = [res[np.isfinite(res)], self._phase_residuals(sim[:, 5])]
         if self.spin_prior is not None:
@@ -629,8 +646,9 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     n_meas = int(np.count_nonzero(np.isfinite(prob.meas)))
     n_mag = 0 if prob.mag is None else int(np.count_nonzero(np.isfinite(prob.mag[:, 0])))
     # the magnetometer: its windows and the offset's prior, less B (3) and the offset
-    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1 + (n_mag - 3 if n_mag else 0),
-              1)
+    n_gz = int(np.count_nonzero(np.isfinite(prob.meas[:, 4])))
+    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1 + (n_mag - 3 if n_mag else 0)
+              - (n_gz >= 3), 1)
     chi2 = float(np.dot(r, r)) / dof
     cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -650,6 +668,10 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
         field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable,
                      prob.mag_prior)
     diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
+    slope, tau = prob.spin_slope(win[:, 4])
+    diff[:, 4] -= slope * tau
+    if np.count_nonzero(np.isfinite(prob.meas[:, 4])) >= 3:
+        values["spin_slope_excess_rad_s2"] = slope
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
     # the rates' residuals back in rad/s (the fit compares them times |f_x|)
     with np.errstate(divide="ignore", invalid="ignore"):

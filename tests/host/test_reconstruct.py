@@ -293,3 +293,22 @@ def test_the_magnetometer_axial_offset_comes_from_rest_on_both_faces():
     # spinning: not at rest
     spin = SimpleNamespace(n=n, acc_mps2=acc, gyro_rad_s=np.full((n, 3), 1.0), mag_T=mag)
     assert axial_offset_at_rest(spin) is None
+
+
+def test_a_spin_down_beyond_the_model_is_a_solved_nuisance_not_a_misfit():
+    from host.flight.reconstruct import _Problem, make_grid
+    from host.sim.discs import resolve_disc
+    from host.sim.types import make_params
+    p = make_params(resolve_disc(DISC), None)
+    t_lo = 0.1 + 0.2 * np.arange(10)
+    grid = make_grid(t_lo, t_lo + 0.2, 2.2, -50.0, p)
+    tc = t_lo + 0.1
+    sim_gz = -50.0 + 0.8 * tc                       # the model's spin-down
+    meas = np.full((10, 6), np.nan)
+    meas[:, 4] = -50.3 + 1.7 * tc                   # the recording's: faster, and a level
+    prob = _Problem(grid, p, meas, np.full((10, 6), 0.01), None, 0.3, (1.0, 0.3))
+    slope, tau = prob.spin_slope(sim_gz)
+    assert slope == pytest.approx(0.9, rel=1e-6)
+    # what is left is the level, for the spin to fit: constant over the windows
+    left = meas[:, 4] - sim_gz - slope * tau
+    assert np.ptp(left) < 1e-9
