@@ -36,13 +36,25 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from host.flight.airdata import ACC_BIAS_SIGMA_MPS2, AirData, air_data
-from host.flight.reconstruct_mag import field_values, mag_fit, mag_measured, mag_rms
+from host.flight.airdata import (
+    ACC_BIAS_SIGMA_MPS2,
+    MIN_WINDOW_SAMPLES,
+    AirData,
+    air_data,
+)
+from host.flight.reconstruct_mag import (
+    MIN_MAG_WINDOWS,
+    axial_offset_at_rest,
+    field_values,
+    mag_fit,
+    mag_measured,
+    mag_rms,
+)
+from host.flight.reconstruct_mag import PRIOR_T as MAG_PRIOR_T
 from host.recording import Recording
 from host.sim.batch import initial_states
 from host.sim.discs import DiscParams, resolve_disc
@@ -54,10 +66,14 @@ PARAMS = ("speed_mps", "launch_angle_rad", "pitch_rad", "roll_rad", "spin_rad_s"
 N_DYN = 5                          # parameters that need a simulation
 #: release height prior (m): a hand's height at release; not observable in the air
 HEIGHT_PRIOR_M = (1.0, 0.3)
+#: the catch cannot come after the landing: a one-sided residual, this sigma (m)
+LANDING_SIGMA_M = 0.02
 #: reduced chi-square above which a fit is flagged poor (residuals twice their sigmas, rms)
 POOR_CHI2 = 4.0
-#: fewest feature windows a fit needs
+#: fewest feature windows a fit needs; a flight too short for that many windows of one
+#: spin turn is cut into MIN_WINDOWS windows of at least SHORT_WINDOW_TURNS of a turn
 MIN_WINDOWS = 3
+SHORT_WINDOW_TURNS = 0.5
 #: floors of the feature sigmas (model and timing error the statistics do not see)
 FORCE_FLOOR_MPS2 = 0.05
 RATE_FLOOR_RAD_S = 0.01
@@ -70,11 +86,32 @@ AMBIGUOUS_DCHI2 = 4.0
 #: damps the nutation above ~2 rad per step and the spin then drifts)
 MAX_STEP_S = 0.025
 NUTATION_STEP_RAD = 1.8
+#: a solver stopped at its batch limit is still converged when the Gauss-Newton step
+#: left is shorter than this many sigmas (the polish's tolerances are tighter than that)
+CONVERGED_STEP_SIGMA = 0.3
 #: most batches of the stacked pair's fit and of its polish
 PAIR_NFEV = 25
-POLISH_NFEV = 12
+POLISH_NFEV = 30
+#: the start's grid (one batch): the air data's speed times START_SPEEDS (the speed at
+#: release is extrapolated over the first 0.1 s, where a fast throw at a high angle of
+#: attack slows quickly: speed and launch angle trade), launch angles and rolls
+START_SPEEDS = (0.92, 1.0, 1.08)
+START_LAUNCHES_DEG = tuple(float(a) for a in np.arange(-6.0, 25.0, 2.0))
+START_ROLLS_DEG = (-30.0, -15.0, -5.0, 5.0, 15.0, 30.0)
 #: release columns whose simulations are kept
 CACHE_ROWS = 8
+#: long flights are fitted over growing spans (continuation): first the windows that end
+#: within FIRST_SPAN_S of the release, then spans SPAN_GROWTH times longer, then the whole
+#: flight, each stage started from the last (at most STAGE_NFEV batches per stage). The
+#: late, stalled part of a long flight depends on the release so nonlinearly that a
+#: start from the air data alone ended in local minima (bench flights 8, 40, 79: reduced
+#: chi-square 3-30 where the truth gives 1)
+FIRST_SPAN_S = 2.0
+SPAN_GROWTH = 1.6
+STAGE_NFEV = 10
+#: spin prior's floor (relative) in a partial stage: the estimate is the flight's mean,
+#: which a part of the flight need not have
+STAGE_SPIN_PRIOR_REL = 0.05
 #: forward-difference steps of the dynamic parameters
 _STEPS = np.array([0.02, math.radians(0.1), math.radians(0.1), math.radians(0.1), 0.05])
 _LO = np.array([3.0, math.radians(-30), math.radians(-40), math.radians(-75), -300.0,
@@ -270,6 +307,7 @@ class _Problem:
     bias_sigma: float
     height_prior: tuple[float, float]
     mag: np.ndarray | None = None         # (n_windows, 2): field along the axis and sigma
+    mag_prior: tuple[float, float] = MAG_PRIOR_T    # its axial offset's prior (T)
     nfev: int = 0
     _cache: dict = field(default_factory=dict)
 
@@ -312,6 +350,23 @@ class _Problem:
             out.append((r0, J))
         return out
 
+    def head(self, n_windows: int, t_lo: np.ndarray, t_hi: np.ndarray,
+             spin_rad_s: float) -> _Problem:
+        """The same problem over the first ``n_windows`` windows only (a stage of the
+        continuation), simulated to the end of the last of them."""
+        grid = make_grid(t_lo[:n_windows], t_hi[:n_windows], float(t_hi[n_windows - 1]),
+                         spin_rad_s, self.p)
+        prior = self.spin_prior
+        if prior is not None:
+            prior = (prior[0], max(prior[1], STAGE_SPIN_PRIOR_REL * abs(prior[0])))
+        mag = None
+        if self.mag is not None:
+            mag = self.mag[:n_windows]
+            if np.count_nonzero(np.isfinite(mag[:, 0])) < MIN_MAG_WINDOWS:
+                mag = None
+        return _Problem(grid, self.p, self.meas[:n_windows], self.sig[:n_windows], prior,
+                        self.bias_sigma, self.height_prior, mag, self.mag_prior)
+
     def simulated(self, x: np.ndarray) -> np.ndarray:
         """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
         key = x[:N_DYN].tobytes()
@@ -337,21 +392,42 @@ class _Problem:
         # differences, and so the sigmas, absurd for an outlying window)
         return 0.5 * np.sin(2.0 * d) / np.hypot(self.sig[a, 5], self.sig[b, 5])
 
+    def spin_slope(self, sim_gz: np.ndarray) -> tuple[float, np.ndarray]:
+        """The measured spin's change per second beyond the simulated one (a nuisance,
+        solved linearly: the disc's spin damping is the least known of its coefficients,
+        and a recorder bolted on adds to it) and the window times from their weighted
+        mean; (0, tau) when fewer than 3 windows have gz."""
+        t = self.grid.centre @ self.grid.t_s
+        d = self.meas[:, 4] - sim_gz
+        ok = np.isfinite(d)
+        tau = np.zeros_like(t)
+        if np.count_nonzero(ok) < 3:
+            return 0.0, tau
+        w = 1.0 / self.sig[ok, 4] ** 2
+        tau = t - float(np.sum(w * t[ok]) / np.sum(w))
+        return float(np.sum(w * d[ok] * tau[ok]) / np.sum(w * tau[ok] ** 2)), tau
+
     def _residuals(self, x: np.ndarray, sim: np.ndarray, dz: float) -> np.ndarray:
         pred = sim[:, :5].copy()
         pred[:, 0] += x[5]               # the measured normal force includes the bias
+        c, tau = self.spin_slope(sim[:, 4])
+        pred[:, 4] += c * tau
         res = (self.meas[:, :5] - pred) / self.sig[:, :5]
         out = [res[np.isfinite(res)], self._phase_residuals(sim[:, 5])]
         if self.spin_prior is not None:
             mean_spin = float(np.mean(sim[:, 4]))
             out.append(np.array([(mean_spin - self.spin_prior[0]) / self.spin_prior[1]]))
         if self.mag is not None:
-            out.append(mag_fit(self.mag, sim[:, 6:9])[0])
+            out.append(mag_fit(self.mag, sim[:, 6:9], self.mag_prior)[0])
         h0, sh = self.height_prior
-        # catch <= landing: the disc is still above the ground at the catch
+        # catch <= landing: the disc is still above the ground at the catch; one-sided,
+        # smoothed over LANDING_SIGMA_M (min(above, 0) has a kink where the solver's
+        # linear model switches the wall on and off: bench flight 58 stopped on it at
+        # reduced chi-square 2.8 with the truth at 0.3)
         above = x[6] + dz
+        wall = 0.5 * (above - math.hypot(above, LANDING_SIGMA_M))
         out.append(np.array([x[5] / self.bias_sigma, (x[6] - h0) / sh,
-                             min(above, 0.0) / 0.02]))
+                             wall / LANDING_SIGMA_M]))
         return np.concatenate(out)
 
 
@@ -382,16 +458,15 @@ def _measured(air: AirData) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.ndarray]:
-    """The best of a coarse grid of launch angles and rolls at the air data's speed and
-    angle of attack (one batch), and the best with the other sign of roll: a turn of
+    """The best of a coarse grid of speeds, launch angles and rolls about the air data's
+    speed, at its angle of attack (one batch), and the best with the other sign of roll: a turn of
     the flight path can be traded against a small change of spin when gz is clipped."""
-    launches = np.radians(np.arange(-6.0, 25.0, 4.0))
-    rolls = np.radians(np.array([-30.0, -15.0, -5.0, 5.0, 15.0, 30.0]))
-    L, R = np.meshgrid(launches, rolls, indexing="ij")
-    L, R = L.ravel(), R.ravel()
+    V, L, R = (g.ravel() for g in np.meshgrid(v0 * np.asarray(START_SPEEDS),
+                                               np.radians(START_LAUNCHES_DEG),
+                                               np.radians(START_ROLLS_DEG), indexing="ij"))
     # pitch such that the angle of attack at release is a0 with this roll
     P = L + np.arcsin(np.clip(math.sin(a0) / np.cos(R), -1.0, 1.0))
-    cols = np.stack([np.full(L.size, v0), L, P, R, np.full(L.size, spin)])
+    cols = np.stack([V, L, P, R, np.full(L.size, spin)])
     win, dz = simulate_features(cols, prob.grid, prob.p)
     prob.nfev += 1
     if prob.spin_prior is not None:
@@ -415,11 +490,11 @@ def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.nd
     return starts
 
 
-def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
-    """Both starts fitted as one least-squares problem (stacked parameters, block-diagonal
-    Jacobian: one batch per iteration for both), then both polished the same way.
-    Returns the better one's solver result (x, cost, status, message) and the other's
-    (x, cost)."""
+def _stacked(prob: _Problem, starts: list[np.ndarray], max_nfev: int, xtol: float,
+             ftol: float):
+    """Both starts fitted as one least-squares problem (stacked parameters,
+    block-diagonal Jacobian: one batch per iteration for both); the solver's result
+    and the two parameter vectors."""
     k = len(PARAMS)
 
     def split(z):
@@ -435,21 +510,46 @@ def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
         J[ra.size:, k:] = Jb
         return J
 
-    z0 = np.concatenate(starts)
-    sol = least_squares(fun, z0, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
-                        x_scale="jac", method="dogbox", xtol=1e-4, ftol=1e-3, max_nfev=PAIR_NFEV)
-    # both polished, stacked again: a start of the right roll sign that was behind when
-    # the pair stopped (its tolerances are on the sum of both costs) gets its chance, at
-    # the batches of polishing one
-    pol = least_squares(fun, sol.x, jac=jac, bounds=(np.tile(_LO, 2), np.tile(_HI, 2)),
-                        x_scale="jac", method="dogbox", xtol=1e-5, ftol=1e-5,
-                        max_nfev=POLISH_NFEV)
-    X = split(pol.x)
-    costs = [0.5 * float(np.dot(r, r)) for r, _ in prob.evaluate_many(X)]
-    order = np.argsort(costs)
-    best = SimpleNamespace(x=X[order[0]], cost=costs[order[0]], status=pol.status,
-                           message=pol.message)
-    return best, (X[order[1]], costs[order[1]])
+    sol = least_squares(fun, np.concatenate(starts), jac=jac,
+                        bounds=(np.tile(_LO, 2), np.tile(_HI, 2)), x_scale="jac",
+                        method="dogbox", xtol=xtol, ftol=ftol, max_nfev=max_nfev)
+    return sol, list(split(sol.x))
+
+
+def _fit_pair(prob: _Problem, starts: list[np.ndarray]):
+    """Both starts fitted side by side (_stacked), then each polished on its own.
+    Returns the better one's solver result (x, cost, status, message) and the other's
+    (x, cost)."""
+    _, xs = _stacked(prob, starts, PAIR_NFEV, 1e-4, 1e-3)
+    # each polished on its own: stacked, the two shared one trust region, and a start
+    # still far from its minimum kept the steps of the other short (bench flights 9, 21:
+    # the polish stopped at its limit 1.4-1.8 sigma from the minimum, which a single
+    # polish reached in 3-4 batches)
+    pols = [_polish(prob, x) for x in xs]
+    order = np.argsort([p.cost for p in pols])
+    best, other = pols[order[0]], pols[order[1]]
+    return best, (other.x, float(other.cost))
+
+
+def _polish(prob: _Problem, x0: np.ndarray):
+    return least_squares(lambda x: prob.evaluate(x)[0], x0, jac=lambda x: prob.evaluate(x)[1],
+                         bounds=(_LO, _HI), x_scale="jac", method="trf", xtol=1e-5,
+                         ftol=1e-5, max_nfev=POLISH_NFEV)
+
+
+def spans(t_hi_s: np.ndarray) -> list[int]:
+    """Window counts of the continuation's stages (the last: all windows)."""
+    n = int(t_hi_s.size)
+    out: list[int] = []
+    span = FIRST_SPAN_S
+    while True:
+        k = int(np.searchsorted(t_hi_s, span, side="right"))
+        if k >= n or (t_hi_s[-1] - span) < 0.25 * span:
+            break
+        if k >= MIN_WINDOWS and (not out or k > out[-1]):
+            out.append(k)
+        span *= SPAN_GROWTH
+    return [*out, n]
 
 
 def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: float,
@@ -474,8 +574,15 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
         return skip("unknown", f"too few samples in the air ({max(j - i, 0)})")
     d = resolve_disc(disc)
     p = make_params(d, env)
-    air = air_data(rec.slice(i, j), release_s, spin_rad_s, d, p.rho_kg_m3, offset_m,
-                   acc_bias_sigma_mps2)
+    part = rec.slice(i, j)
+    air = air_data(part, release_s, spin_rad_s, d, p.rho_kg_m3, offset_m, acc_bias_sigma_mps2)
+    short = _short_window_s(part, spin_rad_s)
+    if air.attitude == "upright" and np.count_nonzero(air.valid) < MIN_WINDOWS and short:
+        # a short or slow flight: MIN_WINDOWS shorter windows (down to SHORT_WINDOW_TURNS
+        # of a spin turn; their fits' sigmas grow as the offset and the turning force
+        # separate less well over less of a turn)
+        air = air_data(part, release_s, spin_rad_s, d, p.rho_kg_m3, offset_m,
+                       acc_bias_sigma_mps2, window_s=short)
     if air.attitude != "upright":
         return skip(air.attitude, air.reason or "not an upright flight", air)
     v0, _, a0, _ = air.at_release()
@@ -494,10 +601,30 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
                                                  SPIN_PRIOR_REL * abs(spin_rad_s)))
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
     prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
-                    mag_measured(f) if use_mag else None)
-    starts = _warm_start(prob, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
+                    mag_measured(f) if use_mag else None,
+                    axial_offset_at_rest(rec) or MAG_PRIOR_T)
+    stages = [prob.head(k, f.t_lo_s, f.t_hi_s, spin_rad_s) for k in spans(f.t_hi_s)[:-1]]
+    first = stages[0] if stages else prob
+    starts = _warm_start(first, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
+    for st in stages:
+        _, starts = _stacked(st, starts, STAGE_NFEV, 1e-4, 1e-3)
     sol, alt = _fit_pair(prob, starts)
+    prob.nfev += sum(st.nfev for st in stages)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
+
+
+def _short_window_s(part: Recording, spin_rad_s: float) -> float | None:
+    """The window length that cuts ``part`` into MIN_WINDOWS windows, or None when such
+    windows would span less than SHORT_WINDOW_TURNS of a spin turn or fewer than
+    MIN_WINDOW_SAMPLES samples."""
+    t = np.asarray(part.t_s, dtype=float)
+    if t.size < 2:
+        return None
+    w = (float(t[-1]) - float(t[0])) / MIN_WINDOWS
+    dt = float(np.median(np.diff(t)))
+    if w * abs(spin_rad_s) < SHORT_WINDOW_TURNS * 2.0 * math.pi or w < MIN_WINDOW_SAMPLES * dt:
+        return None
+    return w * (1.0 - 1e-9)      # MIN_WINDOWS whole windows despite rounding
 
 
 def _skipped_factory(dur: float):
@@ -506,14 +633,22 @@ def _skipped_factory(dur: float):
     return skip
 
 
+def remaining_step(r: np.ndarray, J: np.ndarray) -> float:
+    """Length, in sigmas of the fit's own covariance, of the Gauss-Newton step left
+    from a point with residuals r and Jacobian J: sqrt(r^T J (J^T J)^-1 J^T r)."""
+    g = J.T @ r
+    return float(math.sqrt(max(float(g @ np.linalg.pinv(J.T @ J) @ g), 0.0)))
+
+
 def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
             alt=None) -> Reconstruction:
     r, J = prob.evaluate(sol.x)
     n_meas = int(np.count_nonzero(np.isfinite(prob.meas)))
     n_mag = 0 if prob.mag is None else int(np.count_nonzero(np.isfinite(prob.mag[:, 0])))
     # the magnetometer: its windows and the offset's prior, less B (3) and the offset
-    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1 + (n_mag - 3 if n_mag else 0),
-              1)
+    n_gz = int(np.count_nonzero(np.isfinite(prob.meas[:, 4])))
+    dof = max(n_meas + (prob.spin_prior is not None) - N_DYN - 1 + (n_mag - 3 if n_mag else 0)
+              - (n_gz >= 3), 1)
     chi2 = float(np.dot(r, r)) / dof
     cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -530,8 +665,13 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     win = prob.simulated(sol.x)
     observable["heading_rad"] = "not observable (no wind, no magnetometer): taken as 0"
     if prob.mag is not None:
-        field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable)
+        field_values(prob.mag, win[:, 6:9], max(1.0, chi2), values, sigmas, observable,
+                     prob.mag_prior)
     diff = prob.meas[:, :5] - win[:, :5] - np.array([sol.x[5], 0, 0, 0, 0])
+    slope, tau = prob.spin_slope(win[:, 4])
+    diff[:, 4] -= slope * tau
+    if np.count_nonzero(np.isfinite(prob.meas[:, 4])) >= 3:
+        values["spin_slope_excess_rad_s2"] = slope
     names = ("f_normal_mps2", "f_inplane_mps2", "p_rad_s", "q_rad_s", "spin_rad_s")
     # the rates' residuals back in rad/s (the fit compares them times |f_x|)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -542,7 +682,7 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     if ph.size:
         rms["phase_step_rad"] = float(np.sqrt(np.mean(ph**2)))
     if prob.mag is not None:
-        rms["mag_axial_T"] = mag_rms(prob.mag, win[:, 6:9])
+        rms["mag_axial_T"] = mag_rms(prob.mag, win[:, 6:9], prob.mag_prior)
     on_bound = [k for k, v, lo, hi in zip(PARAMS, sol.x, _LO, _HI, strict=True)
                 if k != "height_m" and (v - lo < 1e-4 * (hi - lo) or hi - v < 1e-4 * (hi - lo))]
     reasons = []
@@ -551,7 +691,10 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
     if on_bound:
         reasons.append("on a bound: " + ", ".join(on_bound))
     if sol.status <= 0:
-        reasons.append(f"solver: {sol.message}")
+        step = remaining_step(r, J)
+        if step > CONVERGED_STEP_SIGMA:
+            reasons.append(f"solver stopped at its batch limit {step:.1f} sigma from the "
+                           "minimum")
     if (alt is not None and np.sign(alt[0][3]) != np.sign(sol.x[3])
             and 2.0 * (alt[1] - sol.cost) < AMBIGUOUS_DCHI2):
         dchi2 = 2.0 * (alt[1] - sol.cost)

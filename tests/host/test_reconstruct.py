@@ -197,11 +197,21 @@ def test_ingest_reconstructs_by_default_with_fields_plots_and_predictions(tmp_pa
     assert any(r["field_inclination_deg"] is not None for r in fitted)
     skipped = [r for r in rows if r["recon_status"] == "skipped"]
     assert all(r["release_speed_m_s"] is None and r["recon_note"] for r in skipped)
-    # the hammer: not upright (with the wind-tunnel disc it flies near edge-on, 12-41 deg
-    # past vertical, too little normal force to call it inverted: "unknown")
+    # the hammer: not upright (with the wind-tunnel disc it flies near edge-on, then past
+    # vertical: the normal force is along -z where it is significant), and the table says
+    # why it has no release
     i_hammer = next(f["index"] for f in truth["flights"] if f["kind"] == "hammer")
     hammer = next(r for r in rows if r["index"] == i_hammer)
-    assert hammer in skipped and hammer["recon_note"].startswith(("inverted", "unknown"))
+    assert hammer in skipped and hammer["recon_note"].startswith("inverted")
+    assert f"flight {i_hammer}: not reconstructed: {hammer['recon_note']}" in table
+    # the 1.1 s slow throw is fitted (three windows shorter than a spin turn), with sigma
+    i_slow = next(f["index"] for f in truth["flights"] if f["kind"] == "slow")
+    slow = next(r for r in rows if r["index"] == i_slow)
+    t_slow = truth["flights"][i_slow - 1]["release"]
+    assert slow in fitted
+    err = slow["release_speed_m_s"] - t_slow["speed_mps"]
+    assert abs(err) < 3 * slow["release_speed_sigma_m_s"]
+    assert skipped == [hammer]
     sims = {d["index"]: d for d in doc["simulations"]}
     for r in fitted:
         d = sims[r["index"]]
@@ -235,3 +245,70 @@ def test_ingest_disc_mistakes_are_one_usage_line(argv, message, capsys):
     assert main(["ingest", card, *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
+
+
+def test_long_flights_are_fitted_over_growing_spans():
+    from host.flight.reconstruct import FIRST_SPAN_S, MIN_WINDOWS, SPAN_GROWTH, spans
+    t_hi = 0.1 + 0.15 * np.arange(1, 35)          # 34 windows, a 5.3 s flight
+    k = spans(t_hi)
+    assert k[-1] == t_hi.size and k == sorted(set(k))
+    assert t_hi[k[0] - 1] <= FIRST_SPAN_S < t_hi[k[0]]
+    assert t_hi[k[1] - 1] <= FIRST_SPAN_S * SPAN_GROWTH < t_hi[k[1]]
+    assert len(k) == 3
+    # a flight not much longer than the first span is fitted in one go
+    assert spans(0.1 + 0.15 * np.arange(1, 14)) == [13]
+    assert all(n >= MIN_WINDOWS for n in spans(0.1 + 0.5 * np.arange(1, 12)))
+
+
+def test_the_step_left_to_the_minimum_is_measured_in_sigmas():
+    from host.flight.reconstruct import remaining_step
+    rng = np.random.default_rng(1)
+    J = rng.normal(size=(40, 3))
+    y = rng.normal(size=40)
+    x_min = np.linalg.lstsq(J, y, rcond=None)[0]
+    assert remaining_step(J @ x_min - y, J) < 1e-9
+    # a point d away: the step back has the Mahalanobis length of d under (J^T J)^-1
+    d = np.array([0.3, -0.2, 0.1])
+    expect = math.sqrt(d @ (J.T @ J) @ d)
+    assert remaining_step(J @ (x_min + d) - y, J) == pytest.approx(expect, rel=1e-9)
+
+
+def test_the_magnetometer_axial_offset_comes_from_rest_on_both_faces():
+    from host.flight.reconstruct_mag import axial_offset_at_rest
+    rng = np.random.default_rng(4)
+    n = 200
+    up = np.where(np.arange(n) < 120, 1.0, -1.0)          # top face up, then down
+    acc = np.zeros((n, 3))
+    acc[:, 2] = 9.80665 * up
+    b_up, offset = -51e-6, 23e-6                     # field's upward part; hard iron
+    mag = np.zeros((n, 3))
+    mag[:, 2] = b_up * up + offset + rng.normal(0.0, 0.2e-6, n)
+    rec = SimpleNamespace(n=n, acc_mps2=acc, gyro_rad_s=np.zeros((n, 3)), mag_T=mag)
+    b, s = axial_offset_at_rest(rec)
+    assert abs(b - offset) < 0.1e-6 and s >= 1e-6
+    # one face only: the offset and the field's vertical part are one number
+    one = SimpleNamespace(n=120, acc_mps2=acc[:120], gyro_rad_s=np.zeros((120, 3)),
+                          mag_T=mag[:120])
+    assert axial_offset_at_rest(one) is None
+    # spinning: not at rest
+    spin = SimpleNamespace(n=n, acc_mps2=acc, gyro_rad_s=np.full((n, 3), 1.0), mag_T=mag)
+    assert axial_offset_at_rest(spin) is None
+
+
+def test_a_spin_down_beyond_the_model_is_a_solved_nuisance_not_a_misfit():
+    from host.flight.reconstruct import _Problem, make_grid
+    from host.sim.discs import resolve_disc
+    from host.sim.types import make_params
+    p = make_params(resolve_disc(DISC), None)
+    t_lo = 0.1 + 0.2 * np.arange(10)
+    grid = make_grid(t_lo, t_lo + 0.2, 2.2, -50.0, p)
+    tc = t_lo + 0.1
+    sim_gz = -50.0 + 0.8 * tc                       # the model's spin-down
+    meas = np.full((10, 6), np.nan)
+    meas[:, 4] = -50.3 + 1.7 * tc                   # the recording's: faster, and a level
+    prob = _Problem(grid, p, meas, np.full((10, 6), 0.01), None, 0.3, (1.0, 0.3))
+    slope, tau = prob.spin_slope(sim_gz)
+    assert slope == pytest.approx(0.9, rel=1e-6)
+    # what is left is the level, for the spin to fit: constant over the windows
+    left = meas[:, 4] - sim_gz - slope * tau
+    assert np.ptp(left) < 1e-9
