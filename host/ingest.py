@@ -429,9 +429,14 @@ def flight_row(mf: MeasuredFlight) -> dict:
         "wobble_mean_rad_s": _f(w.mean_rad_s), "wobble_max_rad_s": _f(w.max_rad_s),
         "wobble_release_rad_s": _f(w.release_rad_s),
         "wobble_release_sigma_rad_s": _f(w.release_sigma_rad_s),
+        # how the wobble at release was found (two-line / extrapolated) and the window's
+        # extrapolation back to the release, whichever was used
+        "wobble_release_method": w.release_method,
+        "wobble_extrap_release_rad_s": _f(w.extrap_release_rad_s),
         "wobble_decay_1_s": _f(w.decay_1_s), "wobble_decay_sigma_1_s": _f(w.decay_sigma_1_s),
         "wobble_start_rad_s": _f(w.start_rad_s),
         "wobble_start_sigma_rad_s": _f(w.start_sigma_rad_s),
+        "wobble_note": w.reason,
         "attitude": fr.attitude, "throw_type": fr.throw_type, "hand": fr.hand,
         "n_samples": fr.n_samples,
     })

@@ -462,3 +462,33 @@ def test_figure_without_magnetometer_has_no_empty_panel(tmp_path):
         assert not any("magnetometer" in ax.get_title() for ax in fig.axes)
     finally:
         _close(fig)
+
+
+@pytest.mark.parametrize("rate", [40.0, 100.0])
+def test_wobble_release_method_and_extrapolation_in_the_files(rate, tmp_path, capsys):
+    """flights.csv and flights.json say how the wobble at release was found
+    (``wobble_release_method``), carry the window's extrapolation beside it and the
+    wobble's note; the two files agree."""
+    from host.synth.generate import SynthConfig, synthesize, write
+    res = synthesize(SynthConfig(seed=8, n_throws=3, rate_hz=rate, power_cut=False))
+    write(res, tmp_path / "card.txt", writer="python")
+    out = tmp_path / "o"
+    code, _, err = run(["ingest", str(tmp_path / "card.txt"), "-o", str(out), "--no-plots",
+                        "--no-reconstruct"], capsys)
+    assert code == 0, err
+    flights = json.loads((out / "flights.json").read_text())["flights"]
+    with open(out / "flights.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(flights) == 3
+    ingested = ingest(str(tmp_path / "card.txt"))
+    for f, row, mf in zip(flights, rows, ingested.flights, strict=True):
+        w = mf.release.wobble
+        assert f["wobble_release_method"] == row["wobble_release_method"] == w.release_method
+        assert f["wobble_extrap_release_rad_s"] == pytest.approx(w.extrap_release_rad_s,
+                                                                 rel=1e-5)
+        assert float(row["wobble_extrap_release_rad_s"]) == f["wobble_extrap_release_rad_s"]
+        assert f["wobble_note"] == row["wobble_note"] == w.reason
+        if w.release_method == "extrapolated":
+            assert f["wobble_release_rad_s"] == f["wobble_extrap_release_rad_s"]
+    methods = {f["wobble_release_method"] for f in flights}
+    assert methods == ({"two-line"} if rate >= 100 else {"extrapolated"})
