@@ -30,7 +30,7 @@ from host.flight.spin import (
     estimate_spin,
 )
 from host.flight.spin import failed as spin_failed
-from host.flight.wobble import EARLY_S, WobbleEstimate, estimate_wobble
+from host.flight.wobble import EARLY_SPAN_S, WobbleEstimate, estimate_wobble
 from host.recording import Recording
 from host.sim.types import ReleaseState
 
@@ -252,7 +252,7 @@ def measure_flight(rec: Recording, segment, hand: str = "right",
         try:
             # the samples right after the release give the wobble there directly
             early = rec.slice(int(np.searchsorted(rec.t_s, release_s, side="right")),
-                              int(np.searchsorted(rec.t_s, release_s + EARLY_S, side="right")))
+                              int(np.searchsorted(rec.t_s, release_s + EARLY_SPAN_S, side="right")))
             wobble = estimate_wobble(win, release_s=release_s, early=early,
                                      spin_rad_s=spin.spin_release_rad_s)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:

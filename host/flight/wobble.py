@@ -47,8 +47,13 @@ class WobbleEstimate:
     start_sigma_rad_s: float = float("nan")
 
     extrap_decay_1_s: float = float("nan")  # k of the model used for release_rad_s
-    release_method: str = "extrapolated"    # or "two-line" (from the samples after release)
+    release_method: str = "extrapolated"    # or "two-line" (from the samples after release;
+                                            # release_rad_s NaN when undecided, see reason)
     extrap_release_rad_s: float = float("nan")  # the window's extrapolation, always
+    # the two-line fit's wobble at release and sigma, also when undecided (release_rad_s
+    # NaN); NaN when the fit was impossible or not asked for
+    two_line_rad_s: float = float("nan")
+    two_line_sigma_rad_s: float = float("nan")
 
     def model(self, t_s: np.ndarray) -> np.ndarray:
         """The fitted rms |wxy| at times t_s: sqrt(A^2 exp(-2 k (t - t0)) + c^2), the model
@@ -145,22 +150,35 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     rel = math.sqrt(power) if power > 0 else nan
     rel_sigma = s_pow / (2.0 * rel) if power > 0 else nan
     method, extrap = "extrapolated", rel
+    notes = []
+    two_line, two_line_sigma = nan, nan
     if early is not None and release_s is not None and spin_rad_s is not None:
         direct = _two_line_release(early, float(release_s), float(spin_rad_s))
-        if direct is not None:
-            rel, rel_sigma = direct
-            method = "two-line"
-    if method == "extrapolated" and lever > 0:
-        reason = (reason + "; " if reason else "") + (
-            f"wobble at release extrapolated {lever:.2f} s back from the window: a faster "
-            "decay right after the release is not seen (fewer than "
-            f"{EARLY_MIN_SAMPLES} samples in the {EARLY_S:g} s after it)")
+        method = "two-line"
+        two_line, two_line_sigma = direct.value, direct.sigma
+        if not np.isfinite(direct.value):
+            # the window's extrapolation cannot see a nutation damped away before the
+            # window: not a substitute (wobble_extrap_release_rad_s keeps it)
+            rel, rel_sigma = nan, nan
+            notes.append(f"wobble at release undecided: {direct.why}")
+        elif not direct.sigma <= UNDECIDED_REL_SIGMA * direct.value:
+            rel, rel_sigma = nan, nan
+            notes.append(f"wobble at release undecided: {direct.value:.3g} +- "
+                         f"{direct.sigma:.2g} rad/s from {direct.n} samples (the release time, "
+                         "known to a sampling interval, or the fit leaves it open)")
+        else:
+            rel, rel_sigma = direct.value, direct.sigma
+    elif lever > 0:
+        notes.append(f"wobble at release extrapolated {lever:.2f} s back from the window: a "
+                     "faster decay right after the release is not seen")
+    if notes:
+        reason = "; ".join(([reason] if reason else []) + notes)
     return WobbleEstimate(
         mean_rad_s=mean, max_rad_s=peak, release_rad_s=rel, release_sigma_rad_s=rel_sigma,
         decay_1_s=k_dec, decay_sigma_1_s=sk, floor_rad_s=math.sqrt(q), fit_ok=True, reason=reason,
         t0_s=t0, amplitude_rad_s=math.sqrt(p_amp), start_rad_s=start,
         start_sigma_rad_s=start_sigma, extrap_decay_1_s=k, release_method=method,
-        extrap_release_rad_s=extrap,
+        extrap_release_rad_s=extrap, two_line_rad_s=two_line, two_line_sigma_rad_s=two_line_sigma,
     )
 
 
@@ -248,17 +266,39 @@ def _power_fit(tau: np.ndarray, y: np.ndarray, span: float, k_max: float,
 
 #: the direct wobble at release: samples from the release to EARLY_S after it ...
 EARLY_S = 0.2
-#: ... at least this many (a rate of 100 Hz or more; below it the nutation, damped at
-#: tens per second in the rigid model, leaves one or two samples)
+#: ... at least this many (a rate of 100 Hz or more); ...
 EARLY_MIN_SAMPLES = 18
+#: ... else (below 100 Hz: the nutation, damped at tens per second in the rigid model, is
+#: seen in the first few samples only) those to EARLY_LOW_S after it, at least
+#: EARLY_LOW_MIN_SAMPLES of them (8 real unknowns: 6 linear, r and k)
+EARLY_LOW_S = 0.3
+EARLY_LOW_MIN_SAMPLES = 6
+#: the samples ``measure_flight`` hands over as ``early``: the release to this after it
+EARLY_SPAN_S = max(EARLY_S, EARLY_LOW_S)
+#: a wobble at release whose sigma is above this share of its value is undecided (NaN):
+#: its 1-sigma interval reaches zero, the data do not tell it from no wobble
+UNDECIDED_REL_SIGMA = 1.0
+#: the release time's 1-sigma, in sampling intervals (docs/ingest.md "Release time":
+#: median |error| 0.3-0.7, p95 0.7-1.3 intervals at 25-400 Hz, late by 0.6 on average at
+#: 25 Hz; half an interval covered 85 % of 25 Hz wobbles within 3 sigma, one 97 %)
+RELEASE_SIGMA_INTERVALS = 1.0
 #: the free nutation's body-frame rate is (I3/I1 - 1) spin: I3/I1 searched over this
 _RATIO_GRID = np.linspace(1.80, 2.10, 13)
 _K_GRID = np.concatenate([[0.0], np.geomspace(0.5, 80.0, 40)])
 
 
-def _two_line_release(early: Recording, release_s: float,
-                     spin_rad_s: float) -> tuple[float, float] | None:
-    """|wxy| at the release from the first samples after it: (value, sigma) or None.
+@dataclass(frozen=True)
+class _Direct:
+    """The two-line fit's wobble at release, or why there is none (value NaN)."""
+
+    value: float
+    sigma: float
+    n: int                       # samples used
+    why: str = ""
+
+
+def _two_line_release(early: Recording, release_s: float, spin_rad_s: float) -> _Direct:
+    """|wxy| at the release from the first samples after it.
 
     Right after the release the body-frame wobble w = wx + i wy is two lines:
     the free nutation, turning at (r - 1) spin (r = I3/I1) and damped at k, and
@@ -267,25 +307,41 @@ def _two_line_release(early: Recording, release_s: float,
 
         w(tau) = N exp((-k + i (r - 1) spin) tau) + (P0 + P1 tau) exp(-i spin tau)
 
-    with tau the time since the release. N, P0, P1 are linear; r (1.8-2.1) and
-    k (0-80 /s) by a grid, all cells solved in one batch. The wobble at release
-    is |N + P0|. Sigma: the linear fit's (residual scatter, inflated for its
-    lag-1 correlation), half the spread of |N + P0| over the cells whose fit is
-    as good within 4 residual variances (the grid's r and k uncertain), and
-    d|w|/dtau at the release times a sampling interval (the release time's
-    own uncertainty), in quadrature.
+    with tau the time since the release: the samples to EARLY_S after it when
+    there are EARLY_MIN_SAMPLES of them, else to EARLY_LOW_S (below 100 Hz).
+    N, P0, P1 are linear; r (1.8-2.1) and k (0-80 /s) by a grid, all cells
+    solved in one batch. The model is evaluated at the sample times, so a line
+    aliased by a slow rate (25 Hz: the nutation at (r - 1) spin is above the
+    Nyquist rate for spins over about 85 rad/s) is fitted where it falls; where
+    the two lines alias onto each other (r spin a multiple of the sampling rate)
+    N and P0 separate only through the decay, and their covariance and the
+    grid's spread say so. The wobble at release is |N + P0|. Sigma: the linear
+    fit's (residual scatter, inflated for its lag-1 correlation), half the
+    spread of |N + P0| over the cells whose fit is as good within 4 residual
+    variances (the grid's r and k uncertain), and the release time's own
+    uncertainty, one sampling interval: the larger change of the fitted |w|
+    from the release to one interval before or after it (the nutation's decay
+    is exponential: a slow rate's interval can change |w| by a factor of two),
+    in quadrature.
     """
+    nan = float("nan")
     t = np.asarray(early.t_s, dtype=float)
     g = np.asarray(early.gyro_rad_s, dtype=float)
     if t.size < 2:
-        return None
+        return _Direct(nan, nan, int(t.size), "no samples after the release")
+    if not np.isfinite(spin_rad_s) or spin_rad_s == 0:
+        return _Direct(nan, nan, 0, "no spin at release")
+    dt = float(np.median(np.diff(t)))
     # a sample within half an interval of the release may still have felt the hand
-    half = 0.5 * float(np.median(np.diff(t)))
-    ok = ((t > release_s + half) & (t <= release_s + EARLY_S)
-          & np.all(np.isfinite(g[:, :2]), axis=1)
-          & ~(early.gyro_clip[:, 0] | early.gyro_clip[:, 1]))
-    if np.count_nonzero(ok) < EARLY_MIN_SAMPLES or not np.isfinite(spin_rad_s) or spin_rad_s == 0:
-        return None
+    usable = ((t > release_s + 0.5 * dt) & np.all(np.isfinite(g[:, :2]), axis=1)
+              & ~(early.gyro_clip[:, 0] | early.gyro_clip[:, 1]))
+    ok = usable & (t <= release_s + EARLY_S)
+    if np.count_nonzero(ok) < EARLY_MIN_SAMPLES:
+        ok = usable & (t <= release_s + EARLY_LOW_S)
+        if np.count_nonzero(ok) < EARLY_LOW_MIN_SAMPLES:
+            return _Direct(nan, nan, int(np.count_nonzero(ok)),
+                           f"{np.count_nonzero(ok)} usable gyro samples in the {EARLY_LOW_S:g} s "
+                           f"after the release (at least {EARLY_LOW_MIN_SAMPLES} needed)")
     tau = t[ok] - release_s
     w = g[ok, 0] + 1j * g[ok, 1]
     n = tau.size
@@ -299,16 +355,17 @@ def _two_line_release(early: Recording, release_s: float,
     gram = ah @ a
     h = ah @ w
     lam = 1e-12 * np.trace(gram, axis1=1, axis2=2).real[:, None, None]
+    fail = _Direct(nan, nan, n, "two-line fit singular")
     try:
         c = np.linalg.solve(gram + lam * np.eye(3)[None], h[..., None])[..., 0]
     except np.linalg.LinAlgError:
-        return None
+        return fail
     resid = np.einsum("cnj,cj->cn", a, c) - w[None, :]
     sse = np.sum(np.abs(resid) ** 2, axis=1)
     best = int(np.argmin(sse))
     dof = 2 * n - 8
     if dof <= 0 or not np.isfinite(sse[best]):
-        return None
+        return fail
     s2 = float(sse[best]) / dof
     est = np.abs(c[:, 0] + c[:, 1])
     value = float(est[best])
@@ -316,7 +373,7 @@ def _two_line_release(early: Recording, release_s: float,
     try:
         cov = np.linalg.inv(gram[best]) * s2
     except np.linalg.LinAlgError:
-        return None
+        return fail
     u = np.array([1.0, 1.0, 0.0])
     var_sum = float(np.real(u @ cov @ u))
     r = resid[best]
@@ -327,10 +384,13 @@ def _two_line_release(early: Recording, release_s: float,
     s_lin = math.sqrt(max(var_sum, 0.0) * (1 + rho) / (1 - rho))
     near = sse <= sse[best] + 4.0 * s2 * (1 + rho) / (1 - rho)
     spread = float(np.max(est[near]) - np.min(est[near]))
-    # the release time is known to about a sampling interval: |w| changes at d|w|/dtau there
+    # the release time is known to about a sampling interval: |w| one interval either side
     nb, p0, p1 = c[best]
-    w0 = nb + p0
-    dw0 = nb * (-kk[best] + 1j * (rr[best] - 1.0) * spin_rad_s) - 1j * spin_rad_s * p0 + p1
-    slope = abs(float(np.real(np.conj(w0) * dw0))) / max(abs(w0), 1e-12)
-    s_time = slope * float(np.median(np.diff(tau)))
-    return value, math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2)
+    nut_rate = -kk[best] + 1j * (rr[best] - 1.0) * spin_rad_s
+
+    def size(x: float) -> float:
+        return float(abs(nb * np.exp(nut_rate * x) + (p0 + p1 * x) * np.exp(-1j * spin_rad_s * x)))
+
+    st = RELEASE_SIGMA_INTERVALS * dt
+    s_time = max(abs(size(-st) - value), abs(size(st) - value))
+    return _Direct(value, math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2), n)

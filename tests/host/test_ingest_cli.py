@@ -488,7 +488,10 @@ def test_wobble_release_method_and_extrapolation_in_the_files(rate, tmp_path, ca
                                                                  rel=1e-5)
         assert float(row["wobble_extrap_release_rad_s"]) == f["wobble_extrap_release_rad_s"]
         assert f["wobble_note"] == row["wobble_note"] == w.reason
-        if w.release_method == "extrapolated":
-            assert f["wobble_release_rad_s"] == f["wobble_extrap_release_rad_s"]
-    methods = {f["wobble_release_method"] for f in flights}
-    assert methods == ({"two-line"} if rate >= 100 else {"extrapolated"})
+        # measure_flight hands the samples after the release over: the two-line fit at
+        # every rate; a wobble it cannot decide is empty, with the reason in the note
+        assert f["wobble_release_method"] == "two-line"
+        if f["wobble_release_rad_s"] is None:
+            assert row["wobble_release_rad_s"] == "" and "undecided" in f["wobble_note"]
+        else:
+            assert float(row["wobble_release_rad_s"]) == f["wobble_release_rad_s"]

@@ -139,9 +139,76 @@ def test_wobble_at_release_from_the_samples_after_it(rate):
     assert np.all(np.abs(pulls) <= 3.0), pulls
 
 
-def test_below_100_hz_the_wobble_at_release_is_extrapolated():
-    rec, _ = _two_lines(40.0)
+@pytest.mark.parametrize("rate", [25.0, 40.0])
+def test_below_100_hz_the_wobble_at_release_is_fitted_to_the_first_samples(rate):
+    # 7 (25 Hz) or 11 (40 Hz) samples in the 0.3 s after the release; a nutation damped
+    # at 4-13 /s changes |w| by 15-40 % over one 25 Hz interval, which the sigma carries
+    pulls = []
+    for seed in range(4):
+        k = 4.0 + 3 * seed
+        rec, true = _two_lines(rate, k=k, seed=seed)
+        win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+        w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=-45.0)
+        assert w.release_method == "two-line"
+        assert np.isfinite(w.release_rad_s), w.reason
+        assert w.release_rad_s == pytest.approx(true, rel=0.05)
+        assert w.two_line_rad_s == w.release_rad_s
+        pulls.append((w.release_rad_s - true) / w.release_sigma_rad_s)
+        # the release time's interval dominates the sigma at these rates
+        assert w.release_sigma_rad_s > 0.5 * (np.exp(k / rate) - 1) * true
+    assert np.all(np.abs(pulls) <= 3.0), pulls
+
+
+@pytest.mark.parametrize("spin", [110.0, -81.4])
+def test_aliased_lines_at_25_hz_are_fitted_where_they_fall_or_left_undecided(spin):
+    # spin 110: the nutation at 0.93 x 110 = 102 rad/s (16 Hz) and the precession (17.5 Hz)
+    # are both above 25 Hz's Nyquist rate; spin -81.4: r spin = 2 pi 25, the two lines
+    # fall on one another and separate only through the nutation's decay
+    for seed in range(3):
+        rec, true = _two_lines(25.0, spin=spin, k=6.0, seed=seed)
+        win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+        w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=spin)
+        assert w.release_method == "two-line"
+        if np.isfinite(w.release_rad_s):
+            assert abs(w.release_rad_s - true) <= 3.0 * w.release_sigma_rad_s
+        else:
+            assert "undecided" in w.reason
+        if spin > 0:
+            assert w.release_rad_s == pytest.approx(true, rel=0.05)
+
+
+def test_a_wobble_decaying_within_a_sample_is_undecided_not_a_confident_number():
+    # damped at 60 /s: one 25 Hz interval is a factor exp(2.4) = 11 in |w|
+    rec, _ = _two_lines(25.0, k=60.0)
     win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
     w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=-45.0)
+    assert w.release_method == "two-line"
+    assert np.isnan(w.release_rad_s) and np.isnan(w.release_sigma_rad_s)
+    assert "undecided" in w.reason and "samples" in w.reason
+    # the fit's own value stays on record with a sigma larger than itself
+    assert w.two_line_sigma_rad_s > w.two_line_rad_s > 0
+    # the window's fit is still there
+    assert np.isfinite(w.start_rad_s) and np.isfinite(w.decay_1_s)
+
+
+def test_no_usable_samples_after_the_release_is_undecided():
+    rec, _ = _two_lines(40.0)
+    win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+    early = rec.slice(0, int(np.searchsorted(rec.t_s, 0.3)))
+    clipped = Recording(**{**early.__dict__, "gyro_clip": np.ones((early.n, 3), bool)})
+    w = estimate_wobble(win, release_s=0.0, early=clipped, spin_rad_s=-45.0)
+    assert np.isnan(w.release_rad_s) and np.isnan(w.two_line_rad_s)
+    assert "undecided" in w.reason and "usable gyro samples" in w.reason
+    assert np.isfinite(w.extrap_release_rad_s)
+    # without a spin at release no fit either
+    w = estimate_wobble(win, release_s=0.0, early=rec, spin_rad_s=float("nan"))
+    assert np.isnan(w.release_rad_s) and "no spin at release" in w.reason
+
+
+def test_without_the_samples_after_the_release_the_window_is_extrapolated():
+    rec, _ = _two_lines(40.0)
+    win = rec.slice(int(np.searchsorted(rec.t_s, 0.1)), rec.n)
+    w = estimate_wobble(win, release_s=0.0)
     assert w.release_method == "extrapolated"
     assert w.release_rad_s == w.extrap_release_rad_s
+    assert "extrapolated" in w.reason and np.isnan(w.two_line_rad_s)

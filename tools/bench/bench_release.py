@@ -147,6 +147,7 @@ def _wobble_row(rec, seg, tf, motion) -> dict:
                 start_true=float(np.sqrt(np.mean(true ** 2))),
                 release=w.release_rad_s, release_sigma=w.release_sigma_rad_s,
                 release_method=w.release_method, extrap=w.extrap_release_rad_s,
+                two_line=w.two_line_rad_s, two_line_sigma=w.two_line_sigma_rad_s,
                 decay=w.decay_1_s, decay_sigma=w.decay_sigma_1_s, decay_true=k_true,
                 decay_true_file=tf["wobble_decay_per_s"], measure_cpu=cpu)
 
@@ -189,11 +190,13 @@ def _print_wobble(rows: list[dict]) -> None:
     print("  start: rms |wxy| over the window's first 0.2 s vs the true rms there")
     print("  decay: vs the same fit on the true body rates over the same window")
     print("  release: wobble_release_rad_s vs the truth file's |wxy| at release (> 0.3 rad/s);")
-    print("           two-line: from the samples after the release (100 Hz and up)")
+    print("           from the two-line fit to the samples after the release; 'decided': not")
+    print("           NaN (undecided when sigma > half the value or the fit is impossible)")
+    print("           all: the two-line value on every flight, undecided ones too")
     print(f"  {'rate':>5} {'n':>3}  {'start: med %':>12} {'p95 %':>6} {'pull<=3':>7} | "
           f"{'decay: med':>10} {'p95|e|':>6} {'pull<=3':>7} {'hi/lo':>5} | "
-          f"{'release: med %':>14} {'p95 %':>6} {'pull<=3':>7} {'method':>8} "
-          f"| {'extrap. med %':>13}")
+          f"{'release: med %':>14} {'p95 %':>6} {'pull<=3':>7} {'decided':>8} "
+          f"| {'all: med %':>10} {'p95 %':>6} {'pull<=3':>7} | {'extrap. med %':>13}")
     for rate in (*RATES, None):
         rr = [r for r in rows
               if r["found"] and "start" in r and (rate is None or r["rate"] == rate)]
@@ -204,17 +207,25 @@ def _print_wobble(rows: list[dict]) -> None:
         dk = np.array([r["decay"] - r["decay_true"] for r in rr])
         pk = np.abs(dk) / np.array([r["decay_sigma"] for r in rr])
         big = [r for r in rr if r["wobble_true"] > 0.3]
-        er = np.array([abs(r["release"] / r["wobble_true"] - 1) * 100 for r in big])
-        pr = np.array([abs(r["release"] - r["wobble_true"]) / r["release_sigma"] for r in big])
+        # an undecided wobble at release (NaN) has no error; counted apart
+        dec = [r for r in big if math.isfinite(r["release"])]
+        er = np.array([abs(r["release"] / r["wobble_true"] - 1) * 100 for r in dec])
+        pr = np.array([abs(r["release"] - r["wobble_true"]) / r["release_sigma"] for r in dec])
         ex = np.array([abs(r["extrap"] / r["wobble_true"] - 1) * 100 for r in big])
-        two = sum(r["release_method"] == "two-line" for r in big)
+        # the two-line fit's value on every flight, undecided ones included
+        tl = np.array([abs(r["two_line"] / r["wobble_true"] - 1) * 100 for r in big])
+        tl_p = np.array([abs(r["two_line"] - r["wobble_true"]) / r["two_line_sigma"]
+                         for r in big])
+        two = len(dec)
         lab = "all" if rate is None else f"{rate:.0f}"
         print(f"  {lab:>5} {len(rr):3d}  {np.median(es):12.2f} {_pct(es, 95):6.2f} "
               f"{100 * np.mean(ps <= 3):6.1f}% | {np.median(dk):+10.3f} "
               f"{_pct(np.abs(dk), 95):6.3f} {100 * np.mean(pk <= 3):6.1f}% "
-              f"{int(np.sum(dk > 0)):>2}/{int(np.sum(dk < 0)):<2} | {np.median(er):14.1f} "
-              f"{_pct(er, 95):6.1f} {100 * np.mean(pr <= 3):6.1f}% {two:>3}/{len(big):<3}  "
-              f"| {np.median(ex):13.1f}")
+              f"{int(np.sum(dk > 0)):>2}/{int(np.sum(dk < 0)):<2} | "
+              f"{np.median(er) if er.size else math.nan:14.1f} "
+              f"{_pct(er, 95):6.1f} {100 * np.mean(pr <= 3) if pr.size else math.nan:6.1f}% "
+              f"{two:>3}/{len(big):<3}  | {np.nanmedian(tl):10.1f} {np.nanpercentile(tl, 95):6.1f} "
+              f"{100 * np.mean(tl_p <= 3):6.1f}% | {np.median(ex):13.1f}")
     cpu = [r["measure_cpu"] for r in rows if "measure_cpu" in r]
     if cpu:
         print(f"  measure_flight CPU per flight: median {1000 * np.median(cpu):.0f} ms")
