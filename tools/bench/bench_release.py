@@ -38,7 +38,7 @@ from host.card import read_card
 from host.flight.clip import with_plateau_clips
 from host.flight.release import gyro_bias, measure_flight, without_gyro_bias
 from host.flight.split import split_flights
-from host.flight.wobble import estimate_wobble
+from host.flight.wobble import EARLY_SPAN_S, estimate_wobble
 from host.recording import Recording
 from host.sim.discs import DEFAULT_DISC, list_discs
 from host.synth import SensorModel, SynthConfig
@@ -143,11 +143,25 @@ def _wobble_row(rec, seg, tf, motion) -> dict:
     # the true decay over the same window: the same model fitted to the true body rates
     # (1 ms grid, no noise, no bias, no clipping)
     k_true = _true_estimate(motion, win0, win1).decay_1_s
+    # what limits the wobble at release: the same fit from the true release time, and the
+    # true |wxy| at the estimated release (a perfect fit there is still off by the change
+    # in between; 0 when the estimate is early, so a lower bound)
+    tr = tf["release_t_s"]
+    early = rec.slice(int(np.searchsorted(rec.t_s, tr, side="right")),
+                      int(np.searchsorted(rec.t_s, tr + EARLY_SPAN_S, side="right")))
+    win = rec.slice(int(np.searchsorted(rec.t_s, win0)),
+                    int(np.searchsorted(rec.t_s, win1, side="right")))
+    at_true = estimate_wobble(win, release_s=tr, early=early,
+                              spin_rad_s=fr.spin.spin_release_rad_s).two_line_rad_s
+    tm, wm = _true_wxy(motion, tr + 1e-4, tr + 0.5)
+    floor = (float(np.interp(fr.release_s, tm, wm)) if fr.release_s > tr + 1e-4
+             else tf["wobble_release_rad_s"])
     return dict(start=w.start_rad_s, start_sigma=w.start_sigma_rad_s,
                 start_true=float(np.sqrt(np.mean(true ** 2))),
                 release=w.release_rad_s, release_sigma=w.release_sigma_rad_s,
                 release_method=w.release_method, extrap=w.extrap_release_rad_s,
                 two_line=w.two_line_rad_s, two_line_sigma=w.two_line_sigma_rad_s,
+                at_true_release=at_true, true_at_est_release=floor,
                 decay=w.decay_1_s, decay_sigma=w.decay_sigma_1_s, decay_true=k_true,
                 decay_true_file=tf["wobble_decay_per_s"], measure_cpu=cpu)
 
@@ -191,12 +205,13 @@ def _print_wobble(rows: list[dict]) -> None:
     print("  decay: vs the same fit on the true body rates over the same window")
     print("  release: wobble_release_rad_s vs the truth file's |wxy| at release (> 0.3 rad/s);")
     print("           from the two-line fit to the samples after the release; 'decided': not")
-    print("           NaN (undecided when sigma > half the value or the fit is impossible)")
+    print("           NaN (undecided when sigma > the value or the fit is impossible)")
     print("           all: the two-line value on every flight, undecided ones too")
     print(f"  {'rate':>5} {'n':>3}  {'start: med %':>12} {'p95 %':>6} {'pull<=3':>7} | "
           f"{'decay: med':>10} {'p95|e|':>6} {'pull<=3':>7} {'hi/lo':>5} | "
           f"{'release: med %':>14} {'p95 %':>6} {'pull<=3':>7} {'decided':>8} "
           f"| {'all: med %':>10} {'p95 %':>6} {'pull<=3':>7} | {'extrap. med %':>13}")
+    lim = []
     for rate in (*RATES, None):
         rr = [r for r in rows
               if r["found"] and "start" in r and (rate is None or r["rate"] == rate)]
@@ -216,6 +231,11 @@ def _print_wobble(rows: list[dict]) -> None:
         tl = np.array([abs(r["two_line"] / r["wobble_true"] - 1) * 100 for r in big])
         tl_p = np.array([abs(r["two_line"] - r["wobble_true"]) / r["two_line_sigma"]
                          for r in big])
+        lim.append(("all" if rate is None else f"{rate:.0f}", len(big),
+                    np.nanmedian([abs(r["at_true_release"] / r["wobble_true"] - 1) * 100
+                                  for r in big]),
+                    np.median([abs(r["true_at_est_release"] / r["wobble_true"] - 1) * 100
+                               for r in big])))
         two = len(dec)
         lab = "all" if rate is None else f"{rate:.0f}"
         print(f"  {lab:>5} {len(rr):3d}  {np.median(es):12.2f} {_pct(es, 95):6.2f} "
@@ -226,6 +246,10 @@ def _print_wobble(rows: list[dict]) -> None:
               f"{_pct(er, 95):6.1f} {100 * np.mean(pr <= 3) if pr.size else math.nan:6.1f}% "
               f"{two:>3}/{len(big):<3}  | {np.nanmedian(tl):10.1f} {np.nanpercentile(tl, 95):6.1f} "
               f"{100 * np.mean(tl_p <= 3):6.1f}% | {np.median(ex):13.1f}")
+    print("  what limits the wobble at release: median |error| of the same fit from the true")
+    print("  release time; of the true |wxy| at the estimated release (a lower bound)")
+    for lab, n, at_true, floor in lim:
+        print(f"  {lab:>5} {n:3d}  {at_true:6.1f} %  {floor:6.1f} %")
     cpu = [r["measure_cpu"] for r in rows if "measure_cpu" in r]
     if cpu:
         print(f"  measure_flight CPU per flight: median {1000 * np.median(cpu):.0f} ms")
