@@ -13,7 +13,10 @@ by least squares (variable projection: P and Q are linear for a given k, k by
 a bounded one-dimensional search), with t0 the window's first sample; Q (the
 precession or noise floor) is kept only when it is significant (> 3 sigma).
 ``A = sqrt(P)`` and ``c = sqrt(Q)``; ``sqrt(P exp(2 k L) + Q)`` is the rms
-wobble L seconds before the window (at the release).
+wobble L seconds before the window (at the release) as the window sees it.
+The wobble at the release itself comes from the samples right after it
+(:func:`_two_line_release`): the nutation can decay within a few samples,
+before the window starts.
 """
 
 from __future__ import annotations
@@ -32,8 +35,9 @@ class WobbleEstimate:
 
     mean_rad_s: float            # mean |wxy| over the window
     max_rad_s: float             # largest |wxy| (unclipped samples)
-    release_rad_s: float         # rms |wxy| at the release (window start without release_s),
-                                 # extrapolated with the window's exponential
+    release_rad_s: float         # |wxy| at the release: the two-line fit (NaN: undecided) or,
+                                 # without the samples after the release, the window's
+                                 # exponential extrapolated (window start without release_s)
     release_sigma_rad_s: float
     decay_1_s: float             # k of |wxy|^2 ~ exp(-2 k t) without a floor, 1/s (negative:
                                  # growing); the extrapolation's own k can differ (floor)
@@ -46,7 +50,7 @@ class WobbleEstimate:
     start_rad_s: float = float("nan")       # rms |wxy| over the window's first START_S
     start_sigma_rad_s: float = float("nan")
 
-    extrap_decay_1_s: float = float("nan")  # k of the model used for release_rad_s
+    extrap_decay_1_s: float = float("nan")  # k of the window's model (extrap_release_rad_s)
     release_method: str = "extrapolated"    # or "two-line" (from the samples after release;
                                             # release_rad_s NaN when undecided, see reason)
     extrap_release_rad_s: float = float("nan")  # the window's extrapolation, always
@@ -57,7 +61,7 @@ class WobbleEstimate:
 
     def model(self, t_s: np.ndarray) -> np.ndarray:
         """The fitted rms |wxy| at times t_s: sqrt(A^2 exp(-2 k (t - t0)) + c^2), the model
-        that gives release_rad_s (NaN everywhere when the fit failed)."""
+        that gives extrap_release_rad_s (NaN everywhere when the fit failed)."""
         t = np.asarray(t_s, dtype=float)
         if not self.fit_ok:
             return np.full(t.shape, np.nan)
@@ -101,11 +105,15 @@ def estimate_wobble(rec: Recording, min_samples: int = 10,
     window's first sample. The extrapolation assumes the window's exponential
     holds back to the release, which the window cannot check.
 
-    ``early`` (the samples from the release to the window, and a little into
-    it) and ``spin_rad_s`` (the spin at release) give ``release_rad_s`` directly
-    instead, when they hold at least ``EARLY_MIN_SAMPLES`` usable samples (100
-    Hz and faster): :func:`_two_line_release` (``release_method`` says which was
-    used; ``extrap_release_rad_s`` keeps the extrapolation).
+    ``early`` (the samples from the release to EARLY_SPAN_S after it) and
+    ``spin_rad_s`` (the spin at release) give ``release_rad_s`` directly
+    instead (``release_method`` "two-line"): :func:`_two_line_release`, from
+    the EARLY_S after the release when it holds EARLY_MIN_SAMPLES usable
+    samples (100 Hz and faster), else the EARLY_LOW_S after it. When that fit
+    is impossible or its sigma exceeds UNDECIDED_REL_SIGMA times its value, the
+    wobble at release is undecided: NaN, ``reason`` says why (the fit's value
+    stays in ``two_line_rad_s``). ``extrap_release_rad_s`` always keeps the
+    window's extrapolation.
     """
     nan = float("nan")
     t = np.asarray(rec.t_s, dtype=float)
