@@ -40,11 +40,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
+from host.flight import wobble as wobble_mod
 from host.flight.airdata import (
     ACC_BIAS_SIGMA_MPS2,
     MIN_WINDOW_SAMPLES,
     AirData,
     air_data,
+    body_rates,
 )
 from host.flight.reconstruct_mag import (
     MIN_MAG_WINDOWS,
@@ -112,6 +114,11 @@ STAGE_NFEV = 10
 #: spin prior's floor (relative) in a partial stage: the estimate is the flight's mean,
 #: which a part of the flight need not have
 STAGE_SPIN_PRIOR_REL = 0.05
+#: the wobble at release (release_wobble): the two lines are fitted to at least this many
+#: samples after the release, over host.flight.wobble.EARLY_S or longer at a slow rate
+WOBBLE_SAMPLES = 10
+#: the step of the wobble's forward differences (its covariance, _wobble_covariance)
+WOBBLE_STEP_RAD_S = 0.1
 #: forward-difference steps of the dynamic parameters
 _STEPS = np.array([0.02, math.radians(0.1), math.radians(0.1), math.radians(0.1), 0.05])
 _LO = np.array([3.0, math.radians(-30), math.radians(-40), math.radians(-75), -300.0,
@@ -221,12 +228,15 @@ def make_grid(t_lo: np.ndarray, t_hi: np.ndarray, t_end_s: float, spin_rad_s: fl
     return Grid(t, dt, avg, centre)
 
 
-def _columns(x: np.ndarray) -> dict[str, np.ndarray]:
-    """Release columns (host.sim.batch layout) for a (N_DYN, N) parameter block."""
+def _columns(x: np.ndarray, wobble_rad_s: tuple[float, float] = (0.0, 0.0)
+             ) -> dict[str, np.ndarray]:
+    """Release columns (host.sim.batch layout) for a (N_DYN, N) parameter block, all with
+    the wobble ``wobble_rad_s`` (body rates about the flight frame's x and y)."""
     n = x.shape[1]
     return {"speed_mps": x[0], "launch_angle_rad": x[1], "pitch_rad": x[2], "roll_rad": x[3],
             "spin_rad_s": x[4], "heading_rad": np.zeros(n),
-            "position_m": np.zeros((n, 3)), "wobble_rad_s": np.zeros((n, 2))}
+            "position_m": np.zeros((n, 3)),
+            "wobble_rad_s": np.tile(np.asarray(wobble_rad_s, dtype=float), (n, 1))}
 
 
 def _features_of(Y: np.ndarray, out: np.ndarray,
@@ -275,13 +285,14 @@ def _phase(xf: np.ndarray, n: np.ndarray, r: np.ndarray, h: float) -> np.ndarray
 RK4_ENGINE = "auto"
 
 
-def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams) -> tuple[np.ndarray,
-                                                                            np.ndarray]:
+def simulate_features(x_dyn: np.ndarray, grid: Grid, p: RigidParams,
+                      wobble_rad_s: tuple[float, float] = (0.0, 0.0)
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Window-averaged features (n_windows, 9, N: those of _features_of, the phase at
     the centres and the axis in the world frame, heading 0) and the height change at
     the grid's end (N,) for the (N_DYN, N) release columns: classic RK4, fixed step
-    (host.sim.fixed_rk4.rk4_grid with RK4_ENGINE)."""
-    Y = initial_states(_columns(x_dyn), p)
+    (host.sim.fixed_rk4.rk4_grid with RK4_ENGINE), all released with ``wobble_rad_s``."""
+    Y = initial_states(_columns(x_dyn, wobble_rad_s), p)
     h = grid.dt_s
     states, rates = rk4_grid(Y, h, grid.t_s.size, p, RK4_ENGINE)
     with np.errstate(all="ignore"):
@@ -308,6 +319,8 @@ class _Problem:
     height_prior: tuple[float, float]
     mag: np.ndarray | None = None         # (n_windows, 2): field along the axis and sigma
     mag_prior: tuple[float, float] = MAG_PRIOR_T    # its axial offset's prior (T)
+    wobble: tuple[float, float] = (0.0, 0.0)        # measured wobble at release (rad/s)
+    wobble_sigma: float = 0.0                       # its sigma, per component (rad/s)
     nfev: int = 0
     _cache: dict = field(default_factory=dict)
 
@@ -329,7 +342,7 @@ class _Problem:
             for s in range(len(todo)):
                 for j in range(N_DYN):
                     cols[j, s * m + j + 1] += _STEPS[j]
-            win, dz = simulate_features(cols, self.grid, self.p)
+            win, dz = simulate_features(cols, self.grid, self.p, self.wobble)
             self.nfev += 1
             for s, row in enumerate(todo):
                 sims[keys[row]] = (win[:, :, s * m:(s + 1) * m], dz[s * m:(s + 1) * m])
@@ -365,7 +378,7 @@ class _Problem:
             if np.count_nonzero(np.isfinite(mag[:, 0])) < MIN_MAG_WINDOWS:
                 mag = None
         return _Problem(grid, self.p, self.meas[:n_windows], self.sig[:n_windows], prior,
-                        self.bias_sigma, self.height_prior, mag, self.mag_prior)
+                        self.bias_sigma, self.height_prior, mag, self.mag_prior, self.wobble)
 
     def simulated(self, x: np.ndarray) -> np.ndarray:
         """The window features (n_windows, 6) simulated for ``x`` (from the cache)."""
@@ -467,7 +480,7 @@ def _warm_start(prob: _Problem, v0: float, a0: float, spin: float) -> list[np.nd
     # pitch such that the angle of attack at release is a0 with this roll
     P = L + np.arcsin(np.clip(math.sin(a0) / np.cos(R), -1.0, 1.0))
     cols = np.stack([V, L, P, R, np.full(L.size, spin)])
-    win, dz = simulate_features(cols, prob.grid, prob.p)
+    win, dz = simulate_features(cols, prob.grid, prob.p, prob.wobble)
     prob.nfev += 1
     if prob.spin_prior is not None:
         # the estimate is the mean over the flight: the release spin is larger by the decay
@@ -557,11 +570,13 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
                 env: Environment | None = None, trim_s: float = 0.1,
                 height_prior_m: tuple[float, float] = HEIGHT_PRIOR_M,
                 acc_bias_sigma_mps2: float = ACC_BIAS_SIGMA_MPS2,
-                offset_m=None, use_mag: bool = True) -> Reconstruction:
+                offset_m=None, use_mag: bool = True,
+                use_wobble: bool = True) -> Reconstruction:
     """Fit the release state of the flight released at ``release_s`` and caught (or
     landed) at ``catch_s`` in ``rec`` (disc frame, gyro bias removed); the
     magnetometer's axis measurement enters where the recording has one (and
-    ``use_mag``)."""
+    ``use_mag``); the wobble at release measured by the gyro (release_wobble) is
+    given to the simulations (``use_wobble``)."""
     t0 = time.perf_counter()
     dur = catch_s - release_s
     skip = _skipped_factory(dur)
@@ -600,9 +615,11 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
     prior = None if use_gz else (spin_rad_s, max(spin_sigma_rad_s,
                                                  SPIN_PRIOR_REL * abs(spin_rad_s)))
     grid = make_grid(f.t_lo_s, f.t_hi_s, dur, spin_rad_s, p)
+    wob = release_wobble(rec, release_s, spin_rad_s, f) if use_wobble else None
     prob = _Problem(grid, p, meas, sig, prior, acc_bias_sigma_mps2, height_prior_m,
                     mag_measured(f) if use_mag else None,
-                    axial_offset_at_rest(rec) or MAG_PRIOR_T)
+                    axial_offset_at_rest(rec) or MAG_PRIOR_T,
+                    (0.0, 0.0) if wob is None else wob[0], 0.0 if wob is None else wob[1])
     stages = [prob.head(k, f.t_lo_s, f.t_hi_s, spin_rad_s) for k in spans(f.t_hi_s)[:-1]]
     first = stages[0] if stages else prob
     starts = _warm_start(first, float(np.clip(v0, _LO[0] + 1, _HI[0] - 1)), a0, spin_rad_s)
@@ -611,6 +628,45 @@ def reconstruct(rec: Recording, release_s: float, catch_s: float, spin_rad_s: fl
     sol, alt = _fit_pair(prob, starts)
     prob.nfev += sum(st.nfev for st in stages)
     return _result(sol, prob, air, dur, time.perf_counter() - t0, alt)
+
+
+def release_wobble(rec: Recording, release_s: float, spin_rad_s: float,
+                   f) -> tuple[tuple[float, float], float] | None:
+    """The wobble at release in the simulator's convention (body rates about the flight
+    frame's x and y, host.sim.types.ReleaseState.wobble_rad_s) and the sigma of its size,
+    or None when the first samples after the release do not give it.
+
+    The gyro gives it in the disc frame (host.flight.wobble.release_wobble_vector: the
+    two lines fitted to the first EARLY_S after the release). The flight frame's x in
+    the disc frame is the in-plane force's direction turned by pi (drag along -x), known
+    at the first window with a phase (its phase_rad: arg(A) minus the integrated spin
+    at its centre); back at the release it is that angle plus the spin integrated from
+    the release to the centre (the flight frame's own turn over that time, tenths of a
+    second, is neglected)."""
+    i0 = int(np.searchsorted(rec.t_s, release_s, side="left"))
+    dt = float(np.median(np.diff(rec.t_s[i0:i0 + 8]))) if rec.n > i0 + 2 else math.inf
+    early_s = max(wobble_mod.EARLY_S, (WOBBLE_SAMPLES + 2) * dt)
+    if not math.isfinite(early_s):
+        return None
+    i1 = int(np.searchsorted(rec.t_s, release_s + early_s + 2.0 * dt, side="right"))
+    got = wobble_mod.release_wobble_vector(rec.slice(i0, i1), release_s, spin_rad_s,
+                                           early_s, WOBBLE_SAMPLES)
+    ok = np.flatnonzero(np.isfinite(f.phase_rad))
+    if got is None or ok.size == 0:
+        return None
+    k = int(ok[0])
+    tc = release_s + float(f.t_s[k])
+    j = int(np.searchsorted(rec.t_s, tc, side="right"))
+    seg = rec.slice(i0, max(j, i0 + 1))
+    w, _ = body_rates(seg, spin_rad_s)
+    t = np.concatenate([[release_s], np.asarray(seg.t_s, dtype=float), [tc]])
+    gz = np.concatenate([[w[0, 2]], w[:, 2], [w[-1, 2]]])
+    keep = (t >= release_s) & (t <= tc)
+    t, gz = t[keep], gz[keep]
+    turned = float(np.sum(0.5 * (gz[1:] + gz[:-1]) * np.diff(t))) if t.size > 1 else 0.0
+    theta = float(f.phase_rad[k]) + math.pi + turned
+    pq = got[0] * complex(math.cos(theta), -math.sin(theta))
+    return (float(pq.real), float(pq.imag)), float(got[1])
 
 
 def _short_window_s(part: Recording, spin_rad_s: float) -> float | None:
@@ -633,6 +689,22 @@ def _skipped_factory(dur: float):
     return skip
 
 
+def _wobble_covariance(prob: _Problem, x: np.ndarray, r: np.ndarray,
+                       J: np.ndarray) -> np.ndarray:
+    """The parameters' covariance from the measured wobble's own uncertainty (its sigma
+    per component, linear propagation: dx/dw = -(J^T J)^-1 J^T dr/dw; one batch)."""
+    cols = np.repeat(x[:N_DYN, None], 2, axis=1)
+    D = np.empty((r.size, 2))
+    for j in range(2):
+        w = list(prob.wobble)
+        w[j] += WOBBLE_STEP_RAD_S
+        win, dz = simulate_features(cols[:, j:j + 1], prob.grid, prob.p, (w[0], w[1]))
+        D[:, j] = (prob._residuals(x, win[:, :, 0], dz[0]) - r) / WOBBLE_STEP_RAD_S
+    prob.nfev += 2
+    G = -np.linalg.pinv(J.T @ J) @ J.T @ D
+    return (G @ G.T) * prob.wobble_sigma ** 2
+
+
 def remaining_step(r: np.ndarray, J: np.ndarray) -> float:
     """Length, in sigmas of the fit's own covariance, of the Gauss-Newton step left
     from a point with residuals r and Jacobian J: sqrt(r^T J (J^T J)^-1 J^T r)."""
@@ -651,6 +723,8 @@ def _result(sol, prob: _Problem, air: AirData, dur: float, elapsed: float,
               - (n_gz >= 3), 1)
     chi2 = float(np.dot(r, r)) / dof
     cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
+    if prob.wobble_sigma > 0.0:
+        cov = cov + _wobble_covariance(prob, sol.x, r, J)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
     values = {k: float(v) for k, v in zip(PARAMS, sol.x, strict=True)}
     sigmas = {k: float(s) for k, s in zip(PARAMS, sig, strict=True)}

@@ -258,7 +258,18 @@ _K_GRID = np.concatenate([[0.0], np.geomspace(0.5, 80.0, 40)])
 
 def _two_line_release(early: Recording, release_s: float,
                      spin_rad_s: float) -> tuple[float, float] | None:
-    """|wxy| at the release from the first samples after it: (value, sigma) or None.
+    """|wxy| at the release from the first samples after it: (value, sigma) or None
+    (:func:`release_wobble_vector`'s size)."""
+    got = release_wobble_vector(early, release_s, spin_rad_s)
+    return None if got is None else (abs(got[0]), got[1])
+
+
+def release_wobble_vector(early: Recording, release_s: float, spin_rad_s: float,
+                          early_s: float = EARLY_S,
+                          min_samples: int = EARLY_MIN_SAMPLES) -> tuple[complex, float] | None:
+    """The body-frame wobble wx + i wy at the release from the first samples after it
+    and the sigma of its size: (value, sigma) or None. The samples: those from the
+    release to ``early_s`` after it, at least ``min_samples``.
 
     Right after the release the body-frame wobble w = wx + i wy is two lines:
     the free nutation, turning at (r - 1) spin (r = I3/I1) and damped at k, and
@@ -269,7 +280,7 @@ def _two_line_release(early: Recording, release_s: float,
 
     with tau the time since the release. N, P0, P1 are linear; r (1.8-2.1) and
     k (0-80 /s) by a grid, all cells solved in one batch. The wobble at release
-    is |N + P0|. Sigma: the linear fit's (residual scatter, inflated for its
+    is N + P0. Sigma (of its size): the linear fit's (residual scatter, inflated for its
     lag-1 correlation), half the spread of |N + P0| over the cells whose fit is
     as good within 4 residual variances (the grid's r and k uncertain), and
     d|w|/dtau at the release times a sampling interval (the release time's
@@ -281,10 +292,10 @@ def _two_line_release(early: Recording, release_s: float,
         return None
     # a sample within half an interval of the release may still have felt the hand
     half = 0.5 * float(np.median(np.diff(t)))
-    ok = ((t > release_s + half) & (t <= release_s + EARLY_S)
+    ok = ((t > release_s + half) & (t <= release_s + early_s)
           & np.all(np.isfinite(g[:, :2]), axis=1)
           & ~(early.gyro_clip[:, 0] | early.gyro_clip[:, 1]))
-    if np.count_nonzero(ok) < EARLY_MIN_SAMPLES or not np.isfinite(spin_rad_s) or spin_rad_s == 0:
+    if np.count_nonzero(ok) < min_samples or not np.isfinite(spin_rad_s) or spin_rad_s == 0:
         return None
     tau = t[ok] - release_s
     w = g[ok, 0] + 1j * g[ok, 1]
@@ -311,7 +322,6 @@ def _two_line_release(early: Recording, release_s: float,
         return None
     s2 = float(sse[best]) / dof
     est = np.abs(c[:, 0] + c[:, 1])
-    value = float(est[best])
     # linear part: the variance of N + P0 at the best cell
     try:
         cov = np.linalg.inv(gram[best]) * s2
@@ -333,4 +343,4 @@ def _two_line_release(early: Recording, release_s: float,
     dw0 = nb * (-kk[best] + 1j * (rr[best] - 1.0) * spin_rad_s) - 1j * spin_rad_s * p0 + p1
     slope = abs(float(np.real(np.conj(w0) * dw0))) / max(abs(w0), 1e-12)
     s_time = slope * float(np.median(np.diff(tau)))
-    return value, math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2)
+    return complex(w0), math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2)
