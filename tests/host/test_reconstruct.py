@@ -312,3 +312,30 @@ def test_a_spin_down_beyond_the_model_is_a_solved_nuisance_not_a_misfit():
     # what is left is the level, for the spin to fit: constant over the windows
     left = meas[:, 4] - sim_gz - slope * tau
     assert np.ptp(left) < 1e-9
+
+
+@pytest.mark.parametrize("wobble", [(2.0, 0.0), (-1.5, 1.0), (3.0, -2.0)])
+def test_a_release_with_wobble_is_fitted_with_the_measured_wobble(wobble):
+    # the synthesiser's throws leave the hand wobbling; at 100 Hz the gyro's first
+    # samples give the wobble at release in the flight frame, and the fit that is given
+    # it recovers pitch and roll within 3 sigma
+    from host.flight.reconstruct import release_wobble
+    rel = replace(_release(), wobble_rad_s=wobble)
+    sf = synthetic_flight(rel, 100.0, disc=DISC, seed=3)
+    fr = _measured(sf)
+    rc = reconstruct_flight(sf.recording, fr, disc=DISC)
+    assert rc.air is not None
+    got = release_wobble(sf.recording, fr.release_s, fr.spin_rad_s, rc.air.features)
+    assert got is not None
+    (wp, wq), sigma = got
+    assert abs(wp - wobble[0]) < max(3.0 * sigma, 0.3) and abs(wq - wobble[1]) < max(
+        3.0 * sigma, 0.3), (got, wobble)
+    for name in ("pitch_rad", "roll_rad"):
+        err = rc.values[name] - getattr(rel, name)
+        assert abs(err) < 3.0 * rc.sigmas[name], (name, math.degrees(err),
+                                                  math.degrees(rc.sigmas[name]))
+    # without it the largest of the two errors is larger (the wobble shifts the axis)
+    rc0 = reconstruct_flight(sf.recording, fr, disc=DISC, use_wobble=False)
+    worst = max(abs(rc.values[k] - getattr(rel, k)) for k in ("pitch_rad", "roll_rad"))
+    worst0 = max(abs(rc0.values[k] - getattr(rel, k)) for k in ("pitch_rad", "roll_rad"))
+    assert worst < worst0
