@@ -3,9 +3,11 @@
 from host.flight.wobble import (
     WobbleEstimate,
     estimate_wobble,
+    release_wobble_vector,
 )
 
 __all__ = [
     "WobbleEstimate",
     "estimate_wobble",
+    "release_wobble_vector",
 ]
