@@ -306,7 +306,28 @@ class _Direct:
 
 
 def _two_line_release(early: Recording, release_s: float, spin_rad_s: float) -> _Direct:
-    """|wxy| at the release from the first samples after it.
+    """|wxy| at the release from the first samples after it (:func:`_two_line`):
+    the samples to EARLY_S after it when there are EARLY_MIN_SAMPLES of them, else
+    to EARLY_LOW_S (below 100 Hz)."""
+    return _two_line(early, release_s, spin_rad_s,
+                     ((EARLY_S, EARLY_MIN_SAMPLES), (EARLY_LOW_S, EARLY_LOW_MIN_SAMPLES)))[0]
+
+
+def release_wobble_vector(early: Recording, release_s: float, spin_rad_s: float,
+                          early_s: float = EARLY_S,
+                          min_samples: int = EARLY_MIN_SAMPLES) -> tuple[complex, float] | None:
+    """The body-frame wobble wx + i wy at the release from the first samples after it
+    and the sigma of its size: (value, sigma) or None. The samples: those from the
+    release to ``early_s`` after it, at least ``min_samples``."""
+    direct, w0 = _two_line(early, release_s, spin_rad_s, ((early_s, min_samples),))
+    return (w0, direct.sigma) if math.isfinite(direct.value) else None
+
+
+def _two_line(early: Recording, release_s: float, spin_rad_s: float,
+              spans: tuple[tuple[float, int], ...]) -> tuple[_Direct, complex]:
+    """The two-line fit at the release: its |wxy| (a :class:`_Direct`) and the
+    body-frame wobble wx + i wy itself; the samples to the first of ``spans``
+    (seconds after the release, samples needed) that holds enough of them.
 
     Right after the release the body-frame wobble w = wx + i wy is two lines:
     the free nutation, turning at (r - 1) spin (r = I3/I1) and damped at k, and
@@ -315,12 +336,11 @@ def _two_line_release(early: Recording, release_s: float, spin_rad_s: float) -> 
 
         w(tau) = N exp((-k + i (r - 1) spin) tau) + (P0 + P1 tau) exp(-i spin tau)
 
-    with tau the time since the release: the samples to EARLY_S after it when
-    there are EARLY_MIN_SAMPLES of them, else to EARLY_LOW_S (below 100 Hz).
-    N, P0, P1 are linear; r (1.8-2.1) and k (0-80 /s) by a grid, all cells
-    solved in one batch. The model is evaluated at the sample times, so a line
-    aliased by a slow rate (25 Hz: the nutation at (r - 1) spin is above the
-    Nyquist rate for spins over about 85 rad/s) is fitted where it falls; where
+    with tau the time since the release. N, P0, P1 are linear; r (1.8-2.1) and
+    k (0-80 /s) by a grid, all cells solved in one batch. The model is
+    evaluated at the sample times, so a line aliased by a slow rate (25 Hz: the
+    nutation at (r - 1) spin is above the Nyquist rate for spins over about 85
+    rad/s) is fitted where it falls; where
     the two lines alias onto each other (r spin a multiple of the sampling rate)
     N and P0 separate only through the decay, and their covariance and the
     grid's spread say so. The wobble at release is |N + P0|. Sigma: the linear
@@ -333,23 +353,26 @@ def _two_line_release(early: Recording, release_s: float, spin_rad_s: float) -> 
     in quadrature.
     """
     nan = float("nan")
+    none = complex(nan, nan)
     t = np.asarray(early.t_s, dtype=float)
     g = np.asarray(early.gyro_rad_s, dtype=float)
     if t.size < 2:
-        return _Direct(nan, nan, int(t.size), "no samples after the release")
+        return _Direct(nan, nan, int(t.size), "no samples after the release"), none
     if not np.isfinite(spin_rad_s) or spin_rad_s == 0:
-        return _Direct(nan, nan, 0, "no spin at release")
+        return _Direct(nan, nan, 0, "no spin at release"), none
     dt = float(np.median(np.diff(t)))
     # a sample within half an interval of the release may still have felt the hand
     usable = ((t > release_s + 0.5 * dt) & np.all(np.isfinite(g[:, :2]), axis=1)
               & ~(early.gyro_clip[:, 0] | early.gyro_clip[:, 1]))
-    ok = usable & (t <= release_s + EARLY_S)
-    if np.count_nonzero(ok) < EARLY_MIN_SAMPLES:
-        ok = usable & (t <= release_s + EARLY_LOW_S)
-        if np.count_nonzero(ok) < EARLY_LOW_MIN_SAMPLES:
-            return _Direct(nan, nan, int(np.count_nonzero(ok)),
-                           f"{np.count_nonzero(ok)} usable gyro samples in the {EARLY_LOW_S:g} s "
-                           f"after the release (at least {EARLY_LOW_MIN_SAMPLES} needed)")
+    ok = usable
+    for span_s, need in spans:
+        ok = usable & (t <= release_s + span_s)
+        if np.count_nonzero(ok) >= need:
+            break
+    else:
+        return (_Direct(nan, nan, int(np.count_nonzero(ok)),
+                        f"{np.count_nonzero(ok)} usable gyro samples in the {span_s:g} s "
+                        f"after the release (at least {need} needed)"), none)
     tau = t[ok] - release_s
     w = g[ok, 0] + 1j * g[ok, 1]
     n = tau.size
@@ -363,7 +386,7 @@ def _two_line_release(early: Recording, release_s: float, spin_rad_s: float) -> 
     gram = ah @ a
     h = ah @ w
     lam = 1e-12 * np.trace(gram, axis1=1, axis2=2).real[:, None, None]
-    fail = _Direct(nan, nan, n, "two-line fit singular")
+    fail = _Direct(nan, nan, n, "two-line fit singular"), none
     try:
         c = np.linalg.solve(gram + lam * np.eye(3)[None], h[..., None])[..., 0]
     except np.linalg.LinAlgError:
@@ -401,4 +424,5 @@ def _two_line_release(early: Recording, release_s: float, spin_rad_s: float) -> 
 
     st = RELEASE_SIGMA_INTERVALS * dt
     s_time = max(abs(size(-st) - value), abs(size(st) - value))
-    return _Direct(value, math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2), n)
+    return (_Direct(value, math.sqrt(s_lin ** 2 + (0.5 * spread) ** 2 + s_time ** 2), n),
+            complex(nb + p0))
