@@ -93,7 +93,10 @@ def _other_device(reply: bytes | None):
             except OSError:
                 return
             if reply is not None and b"\n" in data:
-                os.write(master, reply)
+                try:
+                    os.write(master, reply)
+                except OSError:         # stop() closed the pty meanwhile
+                    return
 
     th = threading.Thread(target=serve, daemon=True)
     th.start()
