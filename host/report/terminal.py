@@ -68,10 +68,12 @@ def progress_printer(path: str | list[str], quiet: bool = False
             if big and not quiet else None)
 
 
-def recon_progress(path: str) -> Callable[[str], None]:
-    """``ingest: MESSAGE`` lines to stderr for the flight reconstruction (about a second a
-    flight: shown on any card with many flights, host.flight.reconstruct_ingest)."""
-    return lambda msg: print(f"ingest: {path}: {msg}", file=sys.stderr, flush=True)
+def recon_progress(path: str | list[str]) -> Callable[[str], None]:
+    """``ingest: FILE: MESSAGE`` lines to stderr for the flight reconstruction (shown on
+    any card with many flights, host.flight.reconstruct_ingest); several files are
+    named together, comma-separated."""
+    name = path if isinstance(path, str) else ", ".join(path)
+    return lambda msg: print(f"ingest: {name}: {msg}", file=sys.stderr, flush=True)
 
 
 def print_json(doc: dict, out: TextIO | None = None) -> None:
