@@ -15,7 +15,7 @@ that falls steeply to the free-flight level at release; the catch is an
 impulse when the hand stops the disc. The release is found by following the
 impulse's falling edge from its top until |a| stops falling steeply, and put
 half-way between the last edge sample and the first free-flight sample (at
-35 Hz and faster then refined by walking back from free flight to the first
+25 Hz and faster then refined by walking back from free flight to the first
 sample the hand still moved: ``_release_walk``); the catch where |a| leaves
 its in-flight level (or |gz| drops), then traced back to the first of the
 run of large steps of the acceleration vector that leads there (the hand
@@ -48,20 +48,20 @@ _TOP_FRAC = 0.9
 #: the impulse's falling edge ends where |a| falls by less than this fraction of the
 #: edge's steepest step (free flight changes |a| slowly; 0.25-0.4 give the same result)
 _EDGE_FRAC = 1.0 / 3.0
-#: sampling intervals up to this (35 Hz and faster) resolve the impulse's taper over
-#: at least two samples and give the free-flight model its 8 samples within 0.23 s:
-#: the release is then refined by walking back from free flight (``_release_walk``).
-#: At 25 Hz the walk stopped early (1.3 samples on median over 40 throws) where the
-#: edge rule is within 0.7, so slower rates keep the edge rule
-_WALK_MAX_DT_S = 1.0 / 35.0
-#: the walk starts this long after the edge rule's release ...
+#: sampling intervals up to this (25 Hz and faster; 24 Hz leaves room for a slow
+#: clock) give the free-flight model its 8 samples within 0.33 s: the release is then
+#: refined by walking back from free flight (``_release_walk``). Slower rates keep the
+#: edge rule
+_WALK_MAX_DT_S = 1.0 / 24.0
+#: the walk searches this long after the edge rule's release (and starts _WALK_REF
+#: samples further on, its reference) ...
 _WALK_SEARCH_S = 0.15
 #: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
 _WALK_FIT_S = 0.04
 _WALK_MIN_N = 8
-#: a sample leaves free flight when its deviation from the model exceeds this many times
-#: the median deviation of the walk's steps so far (at least _WALK_REF of them), or of its
-#: last _WALK_REF steps where that is larger
+#: a sample leaves free flight when its in-plane deviation from the model exceeds this
+#: many times the median deviation of the walk's steps so far (at least _WALK_REF of
+#: them), or of its last _WALK_REF steps where that is larger
 _WALK_K = 8.0
 #: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
 #: this many times the floor (0.1 g): the model does not describe the flight (in the
@@ -401,17 +401,24 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     """(start, release_s) by walking back from free flight to the first sample the hand
     still moved, or None.
 
-    In free flight the accelerometer sees the air force, nearly fixed in the
+    The hand pushes the disc along its velocity, which lies in the disc plane
+    to within the angle of attack, so the hand shows in the accelerometer's x/y.
+    In free flight x/y see the in-plane air force, nearly fixed in the
     non-spinning frame and slowly changing, plus terms fixed in the disc frame
     (the centripetal term of an off-axis sensor): over a few tens of ms, in the
-    disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` for x/y (phi the
-    spin angle from gz) and a quadratic for z. Starting ``_WALK_SEARCH_S`` after
-    the edge rule's release ``i0``, the model is fitted to the next
-    ``_WALK_FIT_S`` of samples and the two samples before them predicted; the
-    walk steps back one sample at a time until both predictions miss by more
-    than ``_WALK_K`` times the median miss of the walk so far, or of its last
-    ``_WALK_REF`` steps where larger (the air force changes fastest just after
-    the release, and the model misses more there), and ``floor``:
+    disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` (phi the spin
+    angle from gz). The walk leaves z out: z sees the lift, which right after a
+    fast release relaxes within about 0.1 s (the angle of attack falls as the
+    path turns up; 57 to 25 m/s^2 in 0.075 s in the example card's twelfth
+    throw), faster than a quadratic over the 8 samples of a 25-40 Hz fit
+    follows: its misses there reached 39 m/s^2 in flight, x/y's 6.
+    Starting ``_WALK_REF`` samples beyond the ``_WALK_SEARCH_S`` after the edge
+    rule's release ``i0``, the model is fitted to the next ``_WALK_FIT_S`` of
+    samples (at least ``_WALK_MIN_N``) and the two samples before them
+    predicted; the walk steps back one sample at a time until both predictions
+    miss by more than ``_WALK_K`` times the median miss of the walk so far, or
+    of its last ``_WALK_REF`` steps where larger (the air force changes fastest
+    just after the release, and the model misses more there), and ``floor``:
     the sample just before the fit felt the hand. The release is half-way
     between it and the first free-flight sample. Whether the hand's force
     tapers to zero (a kink) or stops at once (a step), the first sample it
@@ -419,7 +426,11 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     """
     na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
     lo = max(i0 - 4, 2)
-    i_far = min(i0 + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
+    # the first _WALK_REF steps are the walk's reference, so they lie beyond the span it
+    # searches: a reference taken within _WALK_REF samples of the edge rule's release
+    # (at 40 Hz 0.15 s is 6 samples) held the hand's samples where that release was
+    # early, and the walk stopped in the hand (2.0 samples early at 40 Hz)
+    i_far = min(i0 + _WALK_REF + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
     if i_far - lo <= _WALK_REF or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
         return None
     a = acc[lo - 2:i_far + na]
@@ -455,16 +466,15 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
 
 
 def _walk_misses(x, a, rot, na):
-    """For every fit start m (4 <= m <= len - na): the free-flight model of
-    ``_release_walk`` fitted to samples [m, m + na) and its misses at m - 1 and m - 2,
-    as an (len, 2) array (rows below 4 unused). All windows at once: the normal
-    equations are sliding sums of the samples' outer products, solved in one batch
-    (with a relative ridge of 1e-12 against the near-collinear columns of a slowly
-    turning disc)."""
+    """For every fit start m (4 <= m <= len - na): the in-plane free-flight model of
+    ``_release_walk`` fitted to samples [m, m + na) of the accelerometer's x/y and its
+    misses at m - 1 and m - 2, as an (len, 2) array (rows below 4 unused). All windows
+    at once: the normal equations are sliding sums of the samples' outer products,
+    solved in one batch (with a relative ridge of 1e-12 against the near-collinear
+    columns of a slowly turning disc)."""
     n = x.size
     zxy = a[:, 0] + 1j * a[:, 1]
     ac = np.column_stack([np.ones(n), x, rot, rot * x, rot * x * x])      # (n, 5) complex
-    ar = np.column_stack([np.ones(n), x, x * x])                          # (n, 3)
     out = np.zeros((n, 2))
     starts = np.arange(4, n - na + 1)
     if starts.size == 0:
@@ -481,10 +491,7 @@ def _walk_misses(x, a, rot, na):
 
     cxy = solve(window_sums(np.conj(ac)[:, :, None] * ac[:, None, :]),
                 window_sums(np.conj(ac) * zxy[:, None]))
-    cz = solve(window_sums(ar[:, :, None] * ar[:, None, :]), window_sums(ar * a[:, 2:3]))
     for col, back in ((0, 1), (1, 2)):
         k = starts - back
-        dxy = np.abs(np.einsum("ij,ij->i", ac[k], cxy) - zxy[k])
-        dz = np.einsum("ij,ij->i", ar[k], cz) - a[k, 2]
-        out[starts, col] = np.hypot(dxy, dz)
+        out[starts, col] = np.abs(np.einsum("ij,ij->i", ac[k], cxy) - zxy[k])
     return out

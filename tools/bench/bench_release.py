@@ -155,7 +155,7 @@ def _pct(x, q):
     return float(np.percentile(x, q)) if len(x) else math.nan
 
 
-def _print_release(rows: list[dict]) -> None:
+def _print_release(rows: list[dict], show: int = 1) -> None:
     print("release error, samples (estimate - truth): median |e|, p95 |e|, worst |e|, "
           "mean e; worst case's draw")
     for rate in RATES:
@@ -170,6 +170,10 @@ def _print_release(rows: list[dict]) -> None:
               f"{e.mean():+6.2f}  found {len(rr)}/{n_all}  worst: {w['kind']} seed {w['seed']} "
               f"swing x{w['swing_scale']:.2f} clip {w['clip_kind']} offset {w['offset_mm']} mm "
               f"refined {w['refined']}")
+        for r in sorted(rr, key=lambda r: -abs(r["release_err"]))[1:show]:
+            print(f"{'':16}{r['release_err']:+6.2f}  {r['kind']} seed {r['seed']} swing "
+                  f"x{r['swing_scale']:.2f} clip {r['clip_kind']} offset {r['offset_mm']} mm "
+                  f"refined {r['refined']}")
     allf = [r for r in rows if r["found"]]
     a = np.abs([r["release_err"] for r in allf])
     print(f"  all       {np.median(a):5.2f} {_pct(a, 95):5.2f} {a.max():6.2f}  "
@@ -226,10 +230,13 @@ def main(argv=None) -> int:
     ap.add_argument("--throws", type=int, default=4, help="throws per card")
     ap.add_argument("--wobble", action="store_true", help="also the wobble table")
     ap.add_argument("--rates", type=float, nargs="*", default=list(RATES))
+    ap.add_argument("--seed", type=int, default=3000,
+                    help="first card's seed (cards: seed + 17 k + rate; default 3000)")
+    ap.add_argument("--show", type=int, default=1, help="print this many worst throws per rate")
     ap.add_argument("--disc", default=DEFAULT_DISC, choices=list_discs(),
                     help=f"the simulator's disc (default {DEFAULT_DISC})")
     args = ap.parse_args(argv)
-    jobs = [(float(rate), 3000 + 17 * k + int(rate), args.throws, args.wobble, args.disc)
+    jobs = [(float(rate), args.seed + 17 * k + int(rate), args.throws, args.wobble, args.disc)
             for rate in args.rates for k in range(args.cards)]
     w0, c0 = time.perf_counter(), time.process_time()
     rows = [r for job in jobs for r in _card(job)]
@@ -237,7 +244,7 @@ def main(argv=None) -> int:
     print(f"release benchmark: disc {args.disc}, {len(jobs)} cards, {len(rows)} throws, "
           f"{wall:.0f} s wall, {cpu:.0f} s CPU; split_flights CPU per card median "
           f"{1000 * np.median([r['t_split'] for r in rows]):.1f} ms; load {os.getloadavg()[0]:.1f}")
-    _print_release(rows)
+    _print_release(rows, args.show)
     if args.wobble:
         _print_wobble(rows)
     return 0
