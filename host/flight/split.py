@@ -63,12 +63,19 @@ _WALK_MIN_N = 8
 #: many times the median deviation of the walk's steps so far (at least _WALK_REF of
 #: them), or of its last _WALK_REF steps where that is larger
 _WALK_K = 8.0
-#: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
+#: ... and gives up when its reference (its first steps, deep in flight: _WALK_REF_S, at
+#: least _WALK_REF of them) has a median miss above
 #: this many times the floor (0.1 g): the model does not describe the flight (in the
 #: synthetic flights the median is 0.1-4 m/s^2, in a hand-made test recording whose
 #: in-plane force turns the unphysical way about 16)
 _WALK_BAD = 10.0
 _WALK_REF = 6
+#: (0.1 s: the misses are not Gaussian; at 100 Hz the accelerometer's 400 Hz output is
+#: up to 2.5 ms old, and where the read jitter moves it across an output the in-plane
+#: force, turning at the spin, jumps by up to 1.6 m/s^2 (at 49 rad/s, 13 m/s^2): a
+#: quarter of the misses were 3-4 m/s^2, ten times the median of a quiet 6-sample
+#: stretch that was a walk's reference, and the walk stopped 11 samples late)
+_WALK_REF_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -425,13 +432,14 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     moved leaves the model.
     """
     na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
+    nref = max(_WALK_REF, round(_WALK_REF_S / dt))
     lo = max(i0 - 4, 2)
-    # the first _WALK_REF steps are the walk's reference, so they lie beyond the span it
-    # searches: a reference taken within _WALK_REF samples of the edge rule's release
-    # (at 40 Hz 0.15 s is 6 samples) held the hand's samples where that release was
-    # early, and the walk stopped in the hand (2.0 samples early at 40 Hz)
-    i_far = min(i0 + _WALK_REF + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
-    if i_far - lo <= _WALK_REF or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
+    # the walk's first nref steps are its reference, so they lie beyond the span it
+    # searches: a reference taken within 6 samples of the edge rule's release (at 40 Hz
+    # 0.15 s is 6 samples) held the hand's samples where that release was early, and
+    # the walk stopped in the hand (2.0 samples early at 40 Hz)
+    i_far = min(i0 + nref + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
+    if i_far - lo <= nref or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
         return None
     a = acc[lo - 2:i_far + na]
     tt = t[lo - 2:i_far + na]
@@ -449,9 +457,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     for m in range(i_far - (lo - 2), 3, -1):
         d1, d2 = float(misses[m, 0]), float(misses[m, 1])
         q = len(done)
-        if q >= _WALK_REF:
+        if q >= nref:
             med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
-            if q == _WALK_REF and med > _WALK_BAD * floor:
+            if q == nref and med > _WALK_BAD * floor:
                 return None         # the free-flight model does not describe this flight
             # the air force changes fastest just after the release: near it the model
             # misses by more than deep in flight, so the scale is the larger of the
