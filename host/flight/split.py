@@ -53,29 +53,36 @@ _EDGE_FRAC = 1.0 / 3.0
 #: refined by walking back from free flight (``_release_walk``). Slower rates keep the
 #: edge rule
 _WALK_MAX_DT_S = 1.0 / 24.0
-#: the walk searches this long after the edge rule's release (and starts _WALK_REF
-#: samples further on, its reference) ...
+#: the walk searches this long after the edge rule's release (and starts its reference
+#: further on: see _WALK_REF) ...
 _WALK_SEARCH_S = 0.15
 #: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
 _WALK_FIT_S = 0.04
 _WALK_MIN_N = 8
 #: a sample leaves free flight when its in-plane deviation from the model exceeds this
-#: many times the median deviation of the walk's steps so far (at least _WALK_REF of
-#: them), or of its last _WALK_REF steps where that is larger
+#: many times the median deviation of the walk's steps so far (its reference at least),
+#: or of its recent steps where that is larger: the last _WALK_REF, or those of the last
+#: _WALK_RECENT_S where fewer (at least 3). Right after a release the air force relaxes
+#: within about 0.1 s and the model's misses rise towards the release over that time; at
+#: 25 Hz 6 steps span 0.24 s and their median lagged the rise (0.18 m/s^2 against misses
+#: of 0.7, 1.2, 1.6 m/s^2 in the three flight samples next to the release): the walk
+#: stopped 2.2 samples late
 _WALK_K = 8.0
-#: ... and gives up when its reference (its first steps, deep in flight: _WALK_REF_S, at
-#: least _WALK_REF of them) has a median miss above
-#: this many times the floor (0.1 g): the model does not describe the flight (in the
-#: synthetic flights the median is 0.1-4 m/s^2, in a hand-made test recording whose
-#: in-plane force turns the unphysical way about 16)
+#: ... and gives up when its reference has a median miss above this many times the
+#: floor (0.1 g): the model does not describe the flight (in the synthetic flights the
+#: median is 0.1-4 m/s^2, in a hand-made test recording whose in-plane force turns the
+#: unphysical way about 16)
 _WALK_BAD = 10.0
+#: the walk's reference: its first steps, _WALK_REF_S of flight and at least _WALK_REF
+#: of them, beyond the span it searches. The misses are not Gaussian: at 100 Hz the
+#: accelerometer's 400 Hz output is up to 2.5 ms old, and where the read jitter moves a
+#: read across an output its age jumps by 2.5 ms and the in-plane force, turning at the
+#: spin (13 m/s^2 at 49 rad/s), by up to 1.6 m/s^2: a quarter of the misses were
+#: 3-4 m/s^2 (0.02-0.04 with the true read instants), ten times the median of a quiet
+#: 6-step reference, and that walk stopped 11 samples late
 _WALK_REF = 6
-#: (0.1 s: the misses are not Gaussian; at 100 Hz the accelerometer's 400 Hz output is
-#: up to 2.5 ms old, and where the read jitter moves it across an output the in-plane
-#: force, turning at the spin, jumps by up to 1.6 m/s^2 (at 49 rad/s, 13 m/s^2): a
-#: quarter of the misses were 3-4 m/s^2, ten times the median of a quiet 6-sample
-#: stretch that was a walk's reference, and the walk stopped 11 samples late)
 _WALK_REF_S = 0.1
+_WALK_RECENT_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -433,6 +440,7 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     """
     na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
     nref = max(_WALK_REF, round(_WALK_REF_S / dt))
+    nrec = max(3, min(_WALK_REF, round(_WALK_RECENT_S / dt)))
     lo = max(i0 - 4, 2)
     # the walk's first nref steps are its reference, so they lie beyond the span it
     # searches: a reference taken within 6 samples of the edge rule's release (at 40 Hz
@@ -463,8 +471,8 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
                 return None         # the free-flight model does not describe this flight
             # the air force changes fastest just after the release: near it the model
             # misses by more than deep in flight, so the scale is the larger of the
-            # walk's median miss and the median of its last _WALK_REF misses
-            thr = max(_WALK_K * max(med, float(np.median(last[-_WALK_REF:]))), floor)
+            # walk's median miss and the median of its recent misses
+            thr = max(_WALK_K * max(med, float(np.median(last[-nrec:]))), floor)
             if d1 > thr and d2 > thr:
                 j = lo - 2 + m      # first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
