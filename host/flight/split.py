@@ -53,8 +53,8 @@ _EDGE_FRAC = 1.0 / 3.0
 #: refined by walking back from free flight (``_release_walk``). Slower rates keep the
 #: edge rule
 _WALK_MAX_DT_S = 1.0 / 24.0
-#: the walk searches this long after the edge rule's release (and starts its reference
-#: further on: see _WALK_REF) ...
+#: the walk searches this long either side of the edge rule's release (at least
+#: _WALK_REF samples; its reference lies further on: see _WALK_REF) ...
 _WALK_SEARCH_S = 0.15
 #: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
 _WALK_FIT_S = 0.04
@@ -441,12 +441,17 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
     nref = max(_WALK_REF, round(_WALK_REF_S / dt))
     nrec = max(3, min(_WALK_REF, round(_WALK_RECENT_S / dt)))
-    lo = max(i0 - 4, 2)
+    # the first free-flight sample is searched for within _WALK_SEARCH_S (at least
+    # _WALK_REF samples) either side of the edge rule's: at 25 Hz the edge rule followed
+    # the lift's relaxation after the release for 4.5 samples, where the walk reached
+    # back 2 (fits start at lo + 2)
+    nsearch = max(_WALK_REF, round(_WALK_SEARCH_S / dt))
+    lo = max(i0 - nsearch - 2, 2)
     # the walk's first nref steps are its reference, so they lie beyond the span it
     # searches: a reference taken within 6 samples of the edge rule's release (at 40 Hz
     # 0.15 s is 6 samples) held the hand's samples where that release was early, and
     # the walk stopped in the hand (2.0 samples early at 40 Hz)
-    i_far = min(i0 + nref + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
+    i_far = min(i0 + nsearch + nref, lim - na)
     if i_far - lo <= nref or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
         return None
     a = acc[lo - 2:i_far + na]
