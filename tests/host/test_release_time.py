@@ -1,4 +1,4 @@
-"""The release time at high sample rates: the throw impulse's end within two samples.
+"""The release time at 25-400 Hz: the throw impulse's end within two samples.
 
 Synthetic sessions whose swing (the hand's force taper) is half as long again as
 its kind's: at 200 and 400 Hz the taper spans tens of samples, where following
@@ -59,6 +59,29 @@ def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, se
 def test_release_within_two_samples_when_the_taper_spans_many(rate, seed, clip, disc):
     sensor = replace(SensorModel(), offset_m=(0.012, -0.02, 0.006), gyro_clip_dps=clip)
     rec, truth = _card(rate, seed, ("slow", "backhand_long", "forehand"), 1.5, sensor, disc)
+    segs = split_flights(rec)
+    assert len(segs) == len(truth)
+    err = np.array([(s.release_s - tf.release_t_s) * rate
+                    for s, tf in zip(segs, truth, strict=True)])
+    assert np.all(np.abs(err) <= 2.0), err
+    assert float(np.median(np.abs(err))) <= 1.0, err
+
+
+_KINDS = ("backhand_long", "forehand", "backhand_short", "slow", "hammer")
+
+
+# two draws of tools/bench/bench_release.py whose releases the edge rule and the walk
+# missed by more than two samples: at 25 Hz the edge rule followed the lift's relaxation
+# after the release (3.95 samples late; the walk was not used below 35 Hz); at 40 Hz the
+# edge rule was 1.5 samples early and the walk took its reference from the hand (2.08 early)
+@pytest.mark.parametrize(("rate", "seed", "disc", "swing", "offset", "clip"), [
+    (25.0, 10029, "ultrastar-potts-crowther", 1.48, (-0.0115, 0.0114, 0.003), (-1908.0, 2300.0)),
+    (40.0, 3635, "ultrastar-potts-crowther", 1.46, (-0.0186, -0.0169, -0.0026), None),
+])
+def test_release_within_two_samples_at_low_rates(rate, seed, disc, swing, offset, clip):
+    sensor = replace(SensorModel(), offset_m=offset, gyro_clip_dps=clip)
+    kinds = tuple(_KINDS[(seed + i) % len(_KINDS)] for i in range(4))
+    rec, truth = _card(rate, seed, kinds, swing, sensor, disc)
     segs = split_flights(rec)
     assert len(segs) == len(truth)
     err = np.array([(s.release_s - tf.release_t_s) * rate
