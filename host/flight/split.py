@@ -425,14 +425,16 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     fast release relaxes within about 0.1 s (the angle of attack falls as the
     path turns up; 57 to 25 m/s^2 in 0.075 s in the example card's twelfth
     throw), faster than a quadratic over the 8 samples of a 25-40 Hz fit
-    follows: its misses there reached 39 m/s^2 in flight, x/y's 6.
-    Starting ``_WALK_REF`` samples beyond the ``_WALK_SEARCH_S`` after the edge
-    rule's release ``i0``, the model is fitted to the next ``_WALK_FIT_S`` of
-    samples (at least ``_WALK_MIN_N``) and the two samples before them
-    predicted; the walk steps back one sample at a time until both predictions
-    miss by more than ``_WALK_K`` times the median miss of the walk so far, or
-    of its last ``_WALK_REF`` steps where larger (the air force changes fastest
-    just after the release, and the model misses more there), and ``floor``:
+    follows: in its second flight sample z missed by 6.5 m/s^2, x/y by 1.7.
+    The first free-flight sample is searched for within ``_WALK_SEARCH_S``
+    either side of the edge rule's release ``i0``; starting beyond that with
+    its reference (``_WALK_REF_S``), the model is fitted to the next
+    ``_WALK_FIT_S`` of samples (at least ``_WALK_MIN_N``) and the two samples
+    before them predicted; the walk steps back one sample at a time until
+    both predictions miss by more than ``_WALK_K`` times the median miss of
+    the walk so far, or of its recent steps where larger (the air force
+    changes fastest just after the release, and the model misses more
+    there), and ``floor``:
     the sample just before the fit felt the hand. The release is half-way
     between it and the first free-flight sample. Whether the hand's force
     tapers to zero (a kink) or stops at once (a step), the first sample it
