@@ -69,9 +69,9 @@ _WALK_MIN_N = 8
 #: stopped 2.2 samples late
 _WALK_K = 8.0
 #: ... and gives up when its reference has a median miss above this many times the
-#: floor (0.1 g): the model does not describe the flight (in the synthetic flights the
-#: median is 0.1-4 m/s^2, in a hand-made test recording whose in-plane force turns the
-#: unphysical way about 16)
+#: floor (0.1 g): the model does not describe the flight (measured when the misses were
+#: of x, y and z: in the synthetic flights the median was 0.1-4 m/s^2, in a hand-made
+#: test recording whose in-plane force turns the unphysical way about 16)
 _WALK_BAD = 10.0
 #: the walk's reference: its first steps, _WALK_REF_S of flight and at least _WALK_REF
 #: of them, beyond the span it searches. The misses are not Gaussian: at 100 Hz the
