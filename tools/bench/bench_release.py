@@ -18,6 +18,7 @@ motion (slower: the spin estimators run too).
     python tools/bench/bench_release.py --cards 3      # quicker
     python tools/bench/bench_release.py --wobble       # and the wobble table
     python tools/bench/bench_release.py --disc ultrastar-hummel   # another simulated disc
+    python tools/bench/bench_release.py --seed 50000 --show 6     # fresh seeds, 6 worst per rate
 """
 
 from __future__ import annotations
