@@ -15,7 +15,7 @@ that falls steeply to the free-flight level at release; the catch is an
 impulse when the hand stops the disc. The release is found by following the
 impulse's falling edge from its top until |a| stops falling steeply, and put
 half-way between the last edge sample and the first free-flight sample (at
-35 Hz and faster then refined by walking back from free flight to the first
+25 Hz and faster then refined by walking back from free flight to the first
 sample the hand still moved: ``_release_walk``); the catch where |a| leaves
 its in-flight level (or |gz| drops), then traced back to the first of the
 run of large steps of the acceleration vector that leads there (the hand
@@ -48,27 +48,41 @@ _TOP_FRAC = 0.9
 #: the impulse's falling edge ends where |a| falls by less than this fraction of the
 #: edge's steepest step (free flight changes |a| slowly; 0.25-0.4 give the same result)
 _EDGE_FRAC = 1.0 / 3.0
-#: sampling intervals up to this (35 Hz and faster) resolve the impulse's taper over
-#: at least two samples and give the free-flight model its 8 samples within 0.23 s:
-#: the release is then refined by walking back from free flight (``_release_walk``).
-#: At 25 Hz the walk stopped early (1.3 samples on median over 40 throws) where the
-#: edge rule is within 0.7, so slower rates keep the edge rule
-_WALK_MAX_DT_S = 1.0 / 35.0
-#: the walk starts this long after the edge rule's release ...
+#: sampling intervals up to this (25 Hz and faster; 24 Hz leaves room for a slow
+#: clock) give the free-flight model its 8 samples within 0.33 s: the release is then
+#: refined by walking back from free flight (``_release_walk``). Slower rates keep the
+#: edge rule
+_WALK_MAX_DT_S = 1.0 / 24.0
+#: the walk searches this long either side of the edge rule's release (at least
+#: _WALK_REF samples; its reference lies further on: see _WALK_REF) ...
 _WALK_SEARCH_S = 0.15
 #: ... and fits the free-flight model to this much flight (at least _WALK_MIN_N samples)
 _WALK_FIT_S = 0.04
 _WALK_MIN_N = 8
-#: a sample leaves free flight when its deviation from the model exceeds this many times
-#: the median deviation of the walk's steps so far (at least _WALK_REF of them), or of its
-#: last _WALK_REF steps where that is larger
+#: a sample leaves free flight when its in-plane deviation from the model exceeds this
+#: many times the median deviation of the walk's steps so far (its reference at least),
+#: or of its recent steps where that is larger: the last _WALK_REF, or those of the last
+#: _WALK_RECENT_S where fewer (at least 3). Right after a release the air force relaxes
+#: within about 0.1 s and the model's misses rise towards the release over that time; at
+#: 25 Hz 6 steps span 0.24 s and their median lagged the rise (0.18 m/s^2 against misses
+#: of 0.7, 1.2, 1.6 m/s^2 in the three flight samples next to the release): the walk
+#: stopped 2.2 samples late
 _WALK_K = 8.0
-#: ... and gives up when the first _WALK_REF misses (deep in flight) have a median above
-#: this many times the floor (0.1 g): the model does not describe the flight (in the
-#: synthetic flights the median is 0.1-4 m/s^2, in a hand-made test recording whose
-#: in-plane force turns the unphysical way about 16)
+#: ... and gives up when its reference has a median miss above this many times the
+#: floor (0.1 g): the model does not describe the flight (measured when the misses were
+#: of x, y and z: in the synthetic flights the median was 0.1-4 m/s^2, in a hand-made
+#: test recording whose in-plane force turns the unphysical way about 16)
 _WALK_BAD = 10.0
+#: the walk's reference: its first steps, _WALK_REF_S of flight and at least _WALK_REF
+#: of them, beyond the span it searches. The misses are not Gaussian: at 100 Hz the
+#: accelerometer's 400 Hz output is up to 2.5 ms old, and where the read jitter moves a
+#: read across an output its age jumps by 2.5 ms and the in-plane force, turning at the
+#: spin (13 m/s^2 at 49 rad/s), by up to 1.6 m/s^2: a quarter of the misses were
+#: 3-4 m/s^2 (0.02-0.04 with the true read instants), ten times the median of a quiet
+#: 6-step reference, and that walk stopped 11 samples late
 _WALK_REF = 6
+_WALK_REF_S = 0.1
+_WALK_RECENT_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -401,26 +415,46 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     """(start, release_s) by walking back from free flight to the first sample the hand
     still moved, or None.
 
-    In free flight the accelerometer sees the air force, nearly fixed in the
+    The hand pushes the disc along its velocity, which lies in the disc plane
+    to within the angle of attack, so the hand shows in the accelerometer's x/y.
+    In free flight x/y see the in-plane air force, nearly fixed in the
     non-spinning frame and slowly changing, plus terms fixed in the disc frame
     (the centripetal term of an off-axis sensor): over a few tens of ms, in the
-    disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` for x/y (phi the
-    spin angle from gz) and a quadratic for z. Starting ``_WALK_SEARCH_S`` after
-    the edge rule's release ``i0``, the model is fitted to the next
-    ``_WALK_FIT_S`` of samples and the two samples before them predicted; the
-    walk steps back one sample at a time until both predictions miss by more
-    than ``_WALK_K`` times the median miss of the walk so far, or of its last
-    ``_WALK_REF`` steps where larger (the air force changes fastest just after
-    the release, and the model misses more there), and ``floor``:
+    disc frame, ``E0 + E1 x + exp(-i phi) (C0 + C1 x + C2 x^2)`` (phi the spin
+    angle from gz). The walk leaves z out: z sees the lift, which right after a
+    fast release relaxes within about 0.1 s (the angle of attack falls as the
+    path turns up; 57 to 25 m/s^2 in 0.075 s in the example card's twelfth
+    throw), faster than a quadratic over the 8 samples of a 25-40 Hz fit
+    follows: in its second flight sample z missed by 6.5 m/s^2, x/y by 1.7.
+    The first free-flight sample is searched for within ``_WALK_SEARCH_S``
+    either side of the edge rule's release ``i0``; starting beyond that with
+    its reference (``_WALK_REF_S``), the model is fitted to the next
+    ``_WALK_FIT_S`` of samples (at least ``_WALK_MIN_N``) and the two samples
+    before them predicted; the walk steps back one sample at a time until
+    both predictions miss by more than ``_WALK_K`` times the median miss of
+    the walk so far, or of its recent steps where larger (the air force
+    changes fastest just after the release, and the model misses more
+    there), and ``floor``:
     the sample just before the fit felt the hand. The release is half-way
     between it and the first free-flight sample. Whether the hand's force
     tapers to zero (a kink) or stops at once (a step), the first sample it
     moved leaves the model.
     """
     na = max(_WALK_MIN_N, round(_WALK_FIT_S / dt))
-    lo = max(i0 - 4, 2)
-    i_far = min(i0 + max(3, round(_WALK_SEARCH_S / dt)), lim - na)
-    if i_far - lo <= _WALK_REF or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
+    nref = max(_WALK_REF, round(_WALK_REF_S / dt))
+    nrec = max(3, min(_WALK_REF, round(_WALK_RECENT_S / dt)))
+    # the first free-flight sample is searched for within _WALK_SEARCH_S (at least
+    # _WALK_REF samples) either side of the edge rule's: at 25 Hz the edge rule followed
+    # the lift's relaxation after the release for 4.5 samples, where the walk reached
+    # back 2 (fits start at lo + 2)
+    nsearch = max(_WALK_REF, round(_WALK_SEARCH_S / dt))
+    lo = max(i0 - nsearch - 2, 2)
+    # the walk's first nref steps are its reference, so they lie beyond the span it
+    # searches: a reference taken within 6 samples of the edge rule's release (at 40 Hz
+    # 0.15 s is 6 samples) held the hand's samples where that release was early, and
+    # the walk stopped in the hand (2.0 samples early at 40 Hz)
+    i_far = min(i0 + nsearch + nref, lim - na)
+    if i_far - lo <= nref or not np.all(np.isfinite(acc[lo - 2:i_far + na])):
         return None
     a = acc[lo - 2:i_far + na]
     tt = t[lo - 2:i_far + na]
@@ -438,14 +472,14 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     for m in range(i_far - (lo - 2), 3, -1):
         d1, d2 = float(misses[m, 0]), float(misses[m, 1])
         q = len(done)
-        if q >= _WALK_REF:
+        if q >= nref:
             med = done[q // 2] if q % 2 else 0.5 * (done[q // 2 - 1] + done[q // 2])
-            if q == _WALK_REF and med > _WALK_BAD * floor:
+            if q == nref and med > _WALK_BAD * floor:
                 return None         # the free-flight model does not describe this flight
             # the air force changes fastest just after the release: near it the model
             # misses by more than deep in flight, so the scale is the larger of the
-            # walk's median miss and the median of its last _WALK_REF misses
-            thr = max(_WALK_K * max(med, float(np.median(last[-_WALK_REF:]))), floor)
+            # walk's median miss and the median of its recent misses
+            thr = max(_WALK_K * max(med, float(np.median(last[-nrec:]))), floor)
             if d1 > thr and d2 > thr:
                 j = lo - 2 + m      # first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
@@ -455,16 +489,15 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
 
 
 def _walk_misses(x, a, rot, na):
-    """For every fit start m (4 <= m <= len - na): the free-flight model of
-    ``_release_walk`` fitted to samples [m, m + na) and its misses at m - 1 and m - 2,
-    as an (len, 2) array (rows below 4 unused). All windows at once: the normal
-    equations are sliding sums of the samples' outer products, solved in one batch
-    (with a relative ridge of 1e-12 against the near-collinear columns of a slowly
-    turning disc)."""
+    """For every fit start m (4 <= m <= len - na): the in-plane free-flight model of
+    ``_release_walk`` fitted to samples [m, m + na) of the accelerometer's x/y and its
+    misses at m - 1 and m - 2, as an (len, 2) array (rows below 4 unused). All windows
+    at once: the normal equations are sliding sums of the samples' outer products,
+    solved in one batch (with a relative ridge of 1e-12 against the near-collinear
+    columns of a slowly turning disc)."""
     n = x.size
     zxy = a[:, 0] + 1j * a[:, 1]
     ac = np.column_stack([np.ones(n), x, rot, rot * x, rot * x * x])      # (n, 5) complex
-    ar = np.column_stack([np.ones(n), x, x * x])                          # (n, 3)
     out = np.zeros((n, 2))
     starts = np.arange(4, n - na + 1)
     if starts.size == 0:
@@ -481,10 +514,7 @@ def _walk_misses(x, a, rot, na):
 
     cxy = solve(window_sums(np.conj(ac)[:, :, None] * ac[:, None, :]),
                 window_sums(np.conj(ac) * zxy[:, None]))
-    cz = solve(window_sums(ar[:, :, None] * ar[:, None, :]), window_sums(ar * a[:, 2:3]))
     for col, back in ((0, 1), (1, 2)):
         k = starts - back
-        dxy = np.abs(np.einsum("ij,ij->i", ac[k], cxy) - zxy[k])
-        dz = np.einsum("ij,ij->i", ar[k], cz) - a[k, 2]
-        out[starts, col] = np.hypot(dxy, dz)
+        out[starts, col] = np.abs(np.einsum("ij,ij->i", ac[k], cxy) - zxy[k])
     return out
