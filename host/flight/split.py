@@ -83,6 +83,15 @@ _WALK_BAD = 10.0
 _WALK_REF = 6
 _WALK_REF_S = 0.1
 _WALK_RECENT_S = 0.1
+#: the walk's floor is at least this fraction of the hand's force: the steepest fall of
+#: |a| between two samples within the searched span. Right after a release with a large
+#: wobble (3.9 rad/s, wind-tunnel disc) the model missed the first flight samples by
+#: 0.7-2.7 m/s^2 against 0.1 deep in flight, above 8 x its scales, where the hand's
+#: first sample missed by 25-100 m/s^2 (steepest falls 106-135 m/s^2): the walk stopped
+#: 2-4 samples late at 25 and 40 Hz. At 100 Hz (Hummel, seed 50610) misses of 6.2 m/s^2
+#: 13 samples into the flight (the held accelerometer output's age jumping by 2.5 ms)
+#: stopped it against a fall of 112 m/s^2
+_WALK_HAND_FRAC = 0.1
 
 
 @dataclass(frozen=True)
@@ -458,6 +467,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
         return None
     a = acc[lo - 2:i_far + na]
     tt = t[lo - 2:i_far + na]
+    # the hand's force: the steepest fall of |a| within the searched span
+    fall = -np.diff(np.linalg.norm(acc[lo - 2:min(i0 + nsearch, i_far) + 1], axis=1))
+    floor = max(floor, _WALK_HAND_FRAC * float(np.max(fall, initial=0.0)))
     # the turning rate where gz clips: from the flight well after the edge rule's release
     w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na],
                    flight_from=(i0 + i_far) // 2 - (lo - 2))
@@ -480,8 +492,14 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
             # misses by more than deep in flight, so the scale is the larger of the
             # walk's median miss and the median of its recent misses
             thr = max(_WALK_K * max(med, float(np.median(last[-nrec:]))), floor)
-            if d1 > thr and d2 > thr:
-                j = lo - 2 + m      # first free-flight sample
+            # across a gap (dropped samples) the prediction reaches further and misses
+            # more: each threshold grows with its prediction's span in intervals (Hummel,
+            # 40 Hz, seed 5063: 4.3 and 5.4 m/s^2 across a 100 ms gap against 3.6)
+            j = lo - 2 + m
+            g1 = max((t[j] - t[j - 1]) / dt, 1.0)
+            g2 = max((t[j] - t[j - 2]) / (2.0 * dt), 1.0)
+            if d1 > thr * g1 and d2 > thr * g2:
+                # j: the first free-flight sample
                 return j, 0.5 * (t[j - 1] + t[j])
         bisect.insort(done, d1)
         last.append(d1)
