@@ -90,7 +90,7 @@ _WALK_RECENT_S = 0.1
 #: first sample missed by 25-100 m/s^2 (steepest falls 106-135 m/s^2): the walk stopped
 #: 2-4 samples late at 25 and 40 Hz. At 100 Hz (Hummel, seed 50610) misses of 6.2 m/s^2
 #: 13 samples into the flight (the held accelerometer output's age jumping by 2.5 ms)
-#: stopped it against a fall of 112 m/s^2
+#: stopped it 12.9 samples late; the fall there was 112 m/s^2 (floor 11)
 _WALK_HAND_FRAC = 0.1
 
 
@@ -443,8 +443,9 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     both predictions miss by more than ``_WALK_K`` times the median miss of
     the walk so far, or of its recent steps where larger (the air force
     changes fastest just after the release, and the model misses more
-    there), and ``floor``:
-    the sample just before the fit felt the hand. The release is half-way
+    there), and ``floor`` or ``_WALK_HAND_FRAC`` of the hand's steepest fall of
+    |a| where larger (each threshold grown with its prediction's span across
+    dropped samples): the sample just before the fit felt the hand. The release is half-way
     between it and the first free-flight sample. Whether the hand's force
     tapers to zero (a kink) or stops at once (a step), the first sample it
     moved leaves the model.
