@@ -470,7 +470,10 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
     tt = t[lo - 2:i_far + na]
     # the hand's force: the steepest fall of |a| within the searched span
     fall = -np.diff(np.linalg.norm(acc[lo - 2:min(i0 + nsearch, i_far) + 1], axis=1))
-    floor = max(floor, _WALK_HAND_FRAC * float(np.max(fall, initial=0.0)))
+    # (the stop's floor only: whether the model describes the flight is judged against
+    # ``floor`` itself, as before; a hand-made 40 Hz recording whose clipped model misses
+    # by 22 m/s^2 in flight passed with the hand's floor of 14 and stopped in the hand)
+    stop_floor = max(floor, _WALK_HAND_FRAC * float(np.max(fall, initial=0.0)))
     # the turning rate where gz clips: from the flight well after the edge rule's release
     w = _turn_rate(tt, a, gz[lo - 2:i_far + na], clip[lo - 2:i_far + na],
                    flight_from=(i0 + i_far) // 2 - (lo - 2))
@@ -492,7 +495,7 @@ def _release_walk(t, acc, gz, clip, i0, lim, dt, floor):
             # the air force changes fastest just after the release: near it the model
             # misses by more than deep in flight, so the scale is the larger of the
             # walk's median miss and the median of its recent misses
-            thr = max(_WALK_K * max(med, float(np.median(last[-nrec:]))), floor)
+            thr = max(_WALK_K * max(med, float(np.median(last[-nrec:]))), stop_floor)
             # across a gap (dropped samples) the prediction reaches further and misses
             # more: each threshold grows with its prediction's span in intervals (Hummel,
             # 40 Hz, seed 5063: 4.3 and 5.4 m/s^2 across a 100 ms gap against 3.6)
