@@ -78,11 +78,28 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _terminate(pool: ProcessPoolExecutor) -> None:
-    """End the workers now (Ctrl-C or an error): pending work is dropped."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        with contextlib.suppress(OSError, ValueError, AttributeError):
-            proc.terminate()
+def _terminate(pool: ProcessPoolExecutor, now: bool) -> None:
+    """Drop the pending work (an error or Ctrl-C); with ``now`` (Ctrl-C: the workers
+    ignore SIGINT) also end the running workers at once.
+
+    A worker ended while it writes its result leaves part of a message in the result
+    pipe, and the pool's manager thread then waits in ``recv`` for the rest forever
+    (seen: a fresh-clone CI run hung in ``shutdown``). So the workers are ended only
+    when they must be, and after they are gone the parent's own copy of the pipe's
+    writing end is closed: the manager's read then ends (end of file) and it shuts the
+    pool down as broken instead of waiting."""
+    if now:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for proc in procs:
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                proc.terminate()
+        for proc in procs:
+            with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+                proc.join(5.0)
+        writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
+        if writer is not None:
+            with contextlib.suppress(OSError):
+                writer.close()
     pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -100,8 +117,8 @@ def _pool(jobs: int, state: dict) -> Iterator[Callable]:
             return pool.submit(fn, *args)
     try:
         yield submit
-    except BaseException:
-        _terminate(pool)
+    except BaseException as exc:
+        _terminate(pool, now=isinstance(exc, KeyboardInterrupt))
         raise
     finally:
         pool.shutdown(wait=True)
