@@ -49,6 +49,16 @@ def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, se
     return with_plateau_clips(rec), sess.flights
 
 
+def _assert_releases_within_two_samples(rec, truth, rate: float) -> None:
+    """Every flight split, each release within 2 samples of the truth, median within 1."""
+    segs = split_flights(rec)
+    assert len(segs) == len(truth)
+    err = np.array([(s.release_s - tf.release_t_s) * rate
+                    for s, tf in zip(segs, truth, strict=True)])
+    assert np.all(np.abs(err) <= 2.0), err
+    assert float(np.median(np.abs(err))) <= 1.0, err
+
+
 # the wind-tunnel disc (the synthesiser's default) has the larger and faster-changing
 # air force just after the release; the walk was first measured on Hummel's
 @pytest.mark.parametrize("disc", ["ultrastar-potts-crowther", "ultrastar-hummel"])
@@ -61,12 +71,7 @@ def _card(rate: float, seed: int, kinds: tuple[str, ...], swing_scale: float, se
 def test_release_within_two_samples_when_the_taper_spans_many(rate, seed, clip, disc):
     sensor = replace(SensorModel(), offset_m=(0.012, -0.02, 0.006), gyro_clip_dps=clip)
     rec, truth = _card(rate, seed, ("slow", "backhand_long", "forehand"), 1.5, sensor, disc)
-    segs = split_flights(rec)
-    assert len(segs) == len(truth)
-    err = np.array([(s.release_s - tf.release_t_s) * rate
-                    for s, tf in zip(segs, truth, strict=True)])
-    assert np.all(np.abs(err) <= 2.0), err
-    assert float(np.median(np.abs(err))) <= 1.0, err
+    _assert_releases_within_two_samples(rec, truth, rate)
 
 
 _KINDS = ("backhand_long", "forehand", "backhand_short", "slow", "hammer")
@@ -84,12 +89,7 @@ def test_release_within_two_samples_at_low_rates(rate, seed, disc, swing, offset
     sensor = replace(SensorModel(), offset_m=offset, gyro_clip_dps=clip)
     kinds = tuple(_KINDS[(seed + i) % len(_KINDS)] for i in range(4))
     rec, truth = _card(rate, seed, kinds, swing, sensor, disc)
-    segs = split_flights(rec)
-    assert len(segs) == len(truth)
-    err = np.array([(s.release_s - tf.release_t_s) * rate
-                    for s, tf in zip(segs, truth, strict=True)])
-    assert np.all(np.abs(err) <= 2.0), err
-    assert float(np.median(np.abs(err))) <= 1.0, err
+    _assert_releases_within_two_samples(rec, truth, rate)
 
 
 # four throws of tools/bench/bench_release.py (the same cards: its noise seed) that the walk
@@ -115,9 +115,4 @@ def test_release_within_two_samples_after_a_wobbling_release_or_a_gap(rate, seed
     sensor = replace(SensorModel(), offset_m=offset, gyro_clip_dps=clip)
     kinds = tuple(_KINDS[(seed + i) % len(_KINDS)] for i in range(4))
     rec, truth = _card(rate, seed, kinds, swing, sensor, disc, rng_seed=seed * 1000003 + 17)
-    segs = split_flights(rec)
-    assert len(segs) == len(truth)
-    err = np.array([(s.release_s - tf.release_t_s) * rate
-                    for s, tf in zip(segs, truth, strict=True)])
-    assert np.all(np.abs(err) <= 2.0), err
-    assert float(np.median(np.abs(err))) <= 1.0, err
+    _assert_releases_within_two_samples(rec, truth, rate)
